@@ -1,0 +1,110 @@
+"""Build the project's own FMUs from source with pythonfmu, cached by a hash of the sources.
+
+The build runs in a subprocess so that the builder's imports never enter this interpreter's
+`sys.modules` (pythonfmu FMUs share the host's interpreter). The model description is then
+completed with the `<InitialUnknowns>` element that pythonfmu leaves out.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from cosim.errors import BuildError
+
+FMU_SOURCES = Path(__file__).resolve().parent.parent / "fmus"
+
+
+@dataclass(frozen=True)
+class FmuSource:
+    """Where one of our FMUs lives: its slave script and the physics package it bundles."""
+
+    script: Path
+    package: Path
+
+    @property
+    def files(self) -> list[Path]:
+        found = [self.script]
+        found += sorted(p for p in self.package.rglob("*") if p.is_file() and "__pycache__" not in p.parts)
+        return found
+
+
+SOURCES = {
+    "bridge": FmuSource(FMU_SOURCES / "bridge" / "vbi_bridge_fmu.py", FMU_SOURCES / "bridge" / "vbi_bridge"),
+    "vehicle": FmuSource(FMU_SOURCES / "vehicle" / "vbi_vehicle_fmu.py", FMU_SOURCES / "vehicle" / "vbi_vehicle"),
+}
+
+
+def cache_dir() -> Path:
+    """Folder of built FMUs: $COSIM_CACHE, else ~/.cache/vbi-cosim."""
+    root = os.environ.get("COSIM_CACHE")
+    return Path(root) if root else Path.home() / ".cache" / "vbi-cosim"
+
+
+def source_hash(source: FmuSource) -> str:
+    digest = hashlib.sha256()
+    for path in source.files:
+        digest.update(str(path.relative_to(source.script.parent)).encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def build_fmu(kind: str, dest: Path | None = None, force: bool = False) -> Path:
+    """Return the path of our `kind` FMU ("bridge" or "vehicle"), building it if its sources changed."""
+    if kind not in SOURCES:
+        raise BuildError(f"unknown FMU kind {kind!r}; expected one of {sorted(SOURCES)}")
+    source = SOURCES[kind]
+    for path in (source.script, source.package):
+        if not path.exists():
+            raise BuildError(f"FMU source missing: {path}")
+    folder = Path(dest) if dest else cache_dir() / "fmus" / f"{kind}-{source_hash(source)}"
+    target = folder / f"{source.script.stem}.fmu"
+    if target.exists() and not force:
+        return target
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="cosim-build-") as tmp:
+        cmd = [
+            sys.executable, "-m", "pythonfmu", "build",
+            "-f", str(source.script), "-d", tmp,
+            "--handle-state", "--serialize-state",
+            str(source.package),
+        ]
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
+        built = list(Path(tmp).glob("*.fmu"))
+        if proc.returncode != 0 or len(built) != 1:
+            raise BuildError(f"building the {kind} FMU failed:\n{proc.stdout}\n{proc.stderr}")
+        add_initial_unknowns(built[0])
+        partial = target.with_suffix(".fmu.part")
+        shutil.move(str(built[0]), partial)
+        os.replace(partial, target)
+    return target
+
+
+def add_initial_unknowns(fmu: Path) -> None:
+    """Insert `<InitialUnknowns>` listing every output (FMI 2.0 §2.2.8), which pythonfmu omits."""
+    with zipfile.ZipFile(fmu) as zin:
+        entries = {info.filename: zin.read(info.filename) for info in zin.infolist()}
+    root = ET.fromstring(entries["modelDescription.xml"])
+    structure = root.find("ModelStructure")
+    if structure is None or structure.find("InitialUnknowns") is not None:
+        return
+    outputs = structure.find("Outputs")
+    if outputs is None or len(outputs) == 0:
+        return
+    initial = ET.Element("InitialUnknowns")
+    for unknown in outputs:
+        ET.SubElement(initial, "Unknown", index=unknown.get("index"))
+    children = list(structure)
+    structure.insert(children.index(outputs) + 1, initial)
+    entries["modelDescription.xml"] = ET.tostring(root, encoding="utf-8", xml_declaration=True)
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as zout:
+        for name, data in entries.items():
+            zout.writestr(name, data)

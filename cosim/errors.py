@@ -1,0 +1,30 @@
+"""Errors the user can act on. The CLI prints their message without a traceback."""
+
+from __future__ import annotations
+
+
+class CosimError(Exception):
+    """Base of every error that is the user's to fix (bad input, a failing FMU, no convergence)."""
+
+
+class BuildError(CosimError):
+    """One of our FMUs could not be built from source."""
+
+
+class FmuError(CosimError):
+    """An FMU cannot be used as asked (wrong kind, missing variable, failed call)."""
+
+
+class ScenarioError(CosimError):
+    """A scenario or sweep document is invalid."""
+
+
+class ConvergenceError(CosimError):
+    """A coupling step did not converge within the iteration limit."""
+
+    def __init__(self, message: str, *, time: float, step: int, iterations: int, residual: float):
+        super().__init__(message)
+        self.time = time
+        self.step = step
+        self.iterations = iterations
+        self.residual = residual
