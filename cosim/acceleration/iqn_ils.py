@@ -1,0 +1,78 @@
+"""Interface quasi-Newton with inverse Jacobian from a least-squares model (IQN-ILS).
+
+Degroote, Bathe & Vierendeels (2009). With x̃ = G(x) and r = x̃ − x, the columns
+V = [Δr ...] and W = [Δx̃ ...] are differences between consecutive iterates, newest first.
+The next iterate is x̃_k + W α with α = argmin |V α + r_k|, solved through the filtered QR of
+the preconditioned V (see scaling.py: each quantity weighed by its norm in the previous step).
+Columns of the last `reuse` accepted steps are appended after the current step's columns, which
+lets a step start with a quasi-Newton update. Without any column (the very first iteration), the
+update is a constant relaxation by `initial_relaxation`.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from cosim.acceleration.base import Acceleration
+from cosim.acceleration.qr_filter import FilteredQR, qr_filter
+from cosim.errors import ScenarioError
+
+
+class IQNILS(Acceleration):
+    """IQN-ILS with column reuse over `reuse` past steps and a QR filter of `filter_threshold`."""
+
+    def __init__(self, initial_relaxation: float = 0.5, reuse: int = 8, filter_threshold: float = 1e-8):
+        super().__init__()
+        if not 0.0 < initial_relaxation <= 1.0:
+            raise ScenarioError(f"IQN-ILS initial relaxation must be in (0, 1], got {initial_relaxation}")
+        if reuse < 0:
+            raise ScenarioError(f"iqn_reuse must be >= 0, got {reuse}")
+        if not 0.0 <= filter_threshold < 1.0:
+            raise ScenarioError(f"iqn_filter must be in [0, 1), got {filter_threshold}")
+        self.initial_relaxation = initial_relaxation
+        self.reuse = reuse
+        self.filter_threshold = filter_threshold
+        self._v: list[np.ndarray] = []  # current step, newest first
+        self._w: list[np.ndarray] = []
+        self._past: deque[tuple[list[np.ndarray], list[np.ndarray]]] = deque(maxlen=reuse if reuse else 1)
+        self._last_r: np.ndarray | None = None
+        self._last_xt: np.ndarray | None = None
+        self.last_qr: FilteredQR | None = None
+
+    def next_iterate(self, x: np.ndarray, residual: np.ndarray) -> np.ndarray:
+        self._observe(x)
+        x_tilde = x + residual
+        if self._last_r is not None:
+            self._v.insert(0, residual - self._last_r)
+            self._w.insert(0, x_tilde - self._last_xt)
+        self._last_r, self._last_xt = residual.copy(), x_tilde.copy()
+        v_cols, w_cols = list(self._v), list(self._w)
+        if self.reuse:
+            for past_v, past_w in reversed(self._past):
+                v_cols += past_v
+                w_cols += past_w
+        if not v_cols:
+            return x + self.initial_relaxation * residual
+        weights = self.scaling.weights
+        v = np.column_stack(v_cols) * weights[:, None]
+        qr = qr_filter(v, self.filter_threshold)
+        self.last_qr = qr
+        if qr.kept.size == 0:
+            return x + self.initial_relaxation * residual
+        alpha = qr.solve(-weights * residual)
+        w = np.column_stack([w_cols[j] for j in qr.kept])
+        return x_tilde + w @ alpha
+
+    def step_converged(self) -> None:
+        super().step_converged()
+        if self.reuse and self._v:
+            self._past.append((self._v, self._w))
+        self._v, self._w = [], []
+        self._last_r = self._last_xt = None
+
+    @property
+    def columns(self) -> int:
+        """Number of difference columns currently held (this step plus reused)."""
+        return len(self._v) + sum(len(v) for v, _ in self._past)

@@ -1,0 +1,45 @@
+"""QR factorisation of the quasi-Newton difference matrix that drops near-dependent columns.
+
+Columns are taken in the order given (newest first, so newer information wins). A column is
+dropped when its component orthogonal to the columns kept before it is below `threshold` times
+its own norm, i.e. |R_jj| < threshold·|v_j| (the "QR2" filter of Haelterman et al. 2016, as in
+preCICE). Implemented with LAPACK's Householder QR: factorise the first m candidate columns, drop
+the first offending column, repeat (rarely more than once per call); at most m = rows columns can
+be independent, so later ones are not considered.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class FilteredQR:
+    """V[:, kept] = Q R with Q orthonormal (m × k) and R upper triangular (k × k)."""
+
+    kept: np.ndarray
+    q: np.ndarray
+    r: np.ndarray
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """Least-squares α minimising |V[:, kept] α − rhs|."""
+        if self.kept.size == 0:
+            return np.empty(0)
+        return np.linalg.solve(self.r, self.q.T @ rhs)  # small, and well conditioned after filtering
+
+
+def qr_filter(v: np.ndarray, threshold: float) -> FilteredQR:
+    """Filtered QR of the columns of `v` (m × n)."""
+    m = v.shape[0]
+    norms = np.linalg.norm(v, axis=0)
+    candidates = np.flatnonzero(norms > 0.0)
+    while candidates.size:
+        kept = candidates[:m]
+        q, r = np.linalg.qr(v[:, kept])
+        bad = np.flatnonzero(np.abs(np.diag(r)) < threshold * norms[kept])
+        if bad.size == 0:
+            return FilteredQR(kept=kept, q=q, r=r)
+        candidates = np.delete(candidates, bad[0])
+    return FilteredQR(kept=candidates, q=np.zeros((m, 0)), r=np.zeros((0, 0)))

@@ -1,0 +1,72 @@
+"""Convergence measures of one coupling step: the fixed-point residual and the paper's Eq. 21.
+
+The fixed-point residual r = G(x) − x of the iterated interface values is measured per entry
+against `atol + rtol·|G(x)|` of the entry's quantity; the step measure is the maximum of
+|r_i| / (atol_i + rtol_i |G_i|), so 1 means "exactly at the tolerance" (max norm, independent of
+the number of contacts). The compatibility norm is max |a − b| over declared variable pairs
+(for our VBI FMUs: wheel displacement vs. road displacement under the wheel, Eq. 20–21).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from cosim.errors import ScenarioError
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """Absolute and relative tolerance of one quantity: |r| <= atol + rtol |value|."""
+
+    atol: float = 0.0
+    rtol: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.atol < 0 or self.rtol < 0 or not (self.atol > 0 or self.rtol > 0):
+            raise ScenarioError(f"a tolerance needs atol >= 0, rtol >= 0 and one of them > 0, got {self}")
+
+
+class ResidualNorm:
+    """Scaled max norm of a fixed-point residual with per-quantity tolerances (built once)."""
+
+    def __init__(self, quantities: Sequence[str], tolerances: Mapping[str, Tolerance], default: Tolerance | None):
+        missing = sorted({q for q in quantities if q not in tolerances} if default is None else set())
+        if missing:
+            raise ScenarioError(f"no tolerance given for the iterated quantities {missing}")
+        pick = [tolerances.get(q, default) for q in quantities]
+        self.atol = np.array([t.atol for t in pick], dtype=float)
+        self.rtol = np.array([t.rtol for t in pick], dtype=float)
+        self._positive = bool(np.all(self.atol > 0))
+
+    def __call__(self, residual: np.ndarray, value: np.ndarray) -> float:
+        if residual.size == 0:
+            return 0.0
+        bound = self.atol + self.rtol * np.abs(value)
+        size = np.abs(residual)
+        if self._positive:
+            return float((size / bound).max())
+        with np.errstate(divide="ignore", invalid="ignore"):
+            scaled = np.where(size == 0.0, 0.0, size / bound)
+        return float(np.max(scaled))
+
+
+class CompatibilityNorm:
+    """max |a_i − b_i| over pairs of read variables (the paper's Norm(z_w − z̄_w), Eq. 21)."""
+
+    def __init__(self, tolerance: float):
+        if tolerance <= 0:
+            raise ScenarioError(f"compatibility_tol must be > 0, got {tolerance}")
+        self.tolerance = tolerance
+
+    @staticmethod
+    def norm(a: np.ndarray, b: np.ndarray) -> float:
+        if a.size == 0:
+            return math.nan
+        return float(np.max(np.abs(a - b)))
+
+    def satisfied(self, value: float) -> bool:
+        return math.isnan(value) or value <= self.tolerance

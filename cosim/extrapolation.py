@@ -1,0 +1,35 @@
+"""Predictor of the first iterate of a step from the accepted values of past steps."""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from cosim.errors import ScenarioError
+
+ORDERS = {"constant": 0, "linear": 1}
+
+
+class Extrapolation:
+    """Constant (last value) or linear (through the last two, in time) extrapolation."""
+
+    def __init__(self, kind: str = "linear"):
+        if kind not in ORDERS:
+            raise ScenarioError(f"extrapolation must be one of {sorted(ORDERS)}, got {kind!r}")
+        self.kind = kind
+        self._history: deque[tuple[float, np.ndarray]] = deque(maxlen=ORDERS[kind] + 1)
+
+    def push(self, time: float, values: np.ndarray) -> None:
+        """Record the accepted values at `time` (end of an accepted step)."""
+        self._history.append((time, np.array(values, dtype=float)))
+
+    def predict(self, time: float) -> np.ndarray:
+        """Predicted values at `time` (a new array)."""
+        if not self._history:
+            raise ScenarioError("no accepted values to extrapolate from; initialize the master first")
+        t1, v1 = self._history[-1]
+        if len(self._history) < 2:
+            return v1.copy()
+        t0, v0 = self._history[-2]
+        return v1 + (v1 - v0) * ((time - t1) / (t1 - t0))

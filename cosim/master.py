@@ -1,0 +1,207 @@
+"""The co-simulation master: couples FMU instances step by step with a chosen scheme.
+
+    master = Master(instances, connections, signals, options)
+    master.initialize(start_time, step_size)   # init mode, initial algebraic loop, exit init
+    master.run(stop_time, on_step=callback)    # or master.step() repeatedly
+    master.summary(); master.terminate()
+
+See docs/master-api.md for the contract and cosim/schemes/base.py for the acceptance rule.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Mapping, Sequence
+
+
+from cosim.acceleration import Acceleration, make_acceleration
+from cosim.convergence import CompatibilityNorm, Tolerance
+from cosim.coupling import Connection, CouplingGraph, SignalSource
+from cosim.errors import FmuError, ScenarioError
+from cosim.extrapolation import ORDERS, Extrapolation
+from cosim.fmu import FmuInstance, VariableGroup
+from cosim.schemes import SCHEMES, CompatibilityPairs, CouplingScheme
+from cosim.statistics import RunStatistics, StepStats
+
+__all__ = ["Master", "CouplingOptions", "Tolerance", "StepStats"]
+
+log = logging.getLogger("cosim.master")
+
+
+@dataclass(frozen=True, kw_only=True)
+class CouplingOptions:
+    """How the instances are coupled; see docs/master-api.md.
+
+    `default_tolerance` (an addition to the API) applies to iterated quantities not listed in
+    `tolerances`; None makes every iterated quantity need its own entry.
+    """
+
+    scheme: str = "gauss_seidel"
+    iterative: bool = True
+    order: Sequence[str] | None = None
+    acceleration: "str | Acceleration" = "aitken"
+    relaxation: float = 0.5
+    iqn_reuse: int = 8
+    iqn_filter: float = 1e-8
+    tolerances: Mapping[str, Tolerance] = field(default_factory=dict)
+    default_tolerance: Tolerance | None = Tolerance(atol=1e-10, rtol=1e-8)
+    compatibility: Sequence[tuple[str, str, str, str]] = ()
+    compatibility_tol: float = 1e-8
+    min_iterations: int = 1
+    max_iterations: int = 50
+    on_nonconvergence: str = "error"
+    extrapolation: str = "linear"
+
+    def __post_init__(self) -> None:
+        schemes = sorted({name for name, _ in SCHEMES})
+        if self.scheme not in schemes:
+            raise ScenarioError(f"scheme must be one of {schemes}, got {self.scheme!r}")
+        if not 1 <= self.min_iterations <= self.max_iterations:
+            raise ScenarioError(
+                f"need 1 <= min_iterations <= max_iterations, got {self.min_iterations}, {self.max_iterations}"
+            )
+        if self.on_nonconvergence not in ("error", "warn"):
+            raise ScenarioError(f"on_nonconvergence must be 'error' or 'warn', got {self.on_nonconvergence!r}")
+        if self.extrapolation not in ORDERS:
+            raise ScenarioError(f"extrapolation must be one of {sorted(ORDERS)}, got {self.extrapolation!r}")
+        for quantity, tol in self.tolerances.items():
+            if not isinstance(tol, Tolerance):
+                raise ScenarioError(f"tolerance of {quantity!r} must be a Tolerance, got {tol!r}")
+        for pair in self.compatibility:
+            if len(pair) != 4:
+                raise ScenarioError(f"a compatibility pair is (instance, variable, instance, variable), got {pair!r}")
+
+
+class Master:
+    """Couples FMU instances through connections and signals with the scheme of `options`."""
+
+    def __init__(
+        self,
+        instances: Sequence[FmuInstance],
+        connections: Sequence[Connection],
+        signals: Sequence[SignalSource] = (),
+        options: CouplingOptions | None = None,
+    ):
+        self.options = options or CouplingOptions()
+        opts = self.options
+        self.instances = {inst.name: inst for inst in instances}
+        order = list(opts.order) if opts.order is not None else [inst.name for inst in instances]
+        if sorted(order) != sorted(self.instances):
+            raise ScenarioError(f"order {order} must list every instance once: {sorted(self.instances)}")
+        if opts.iterative:
+            for inst in instances:
+                if not inst.can_iterate:
+                    raise FmuError(
+                        f"instance {inst.name!r} ({inst.path.name}) does not declare canGetAndSetFMUstate; "
+                        f"an iterative {opts.scheme} scheme needs to roll it back. Use iterative=False or "
+                        "an FMU that can save and restore its state."
+                    )
+        for a, _, b, _ in opts.compatibility:
+            for name in (a, b):
+                if name not in self.instances:
+                    raise ScenarioError(f"compatibility pair names unknown instance {name!r}")
+        extra: dict[str, list[str]] = {}
+        for a, var_a, b, var_b in opts.compatibility:
+            extra.setdefault(a, []).append(var_a)
+            extra.setdefault(b, []).append(var_b)
+        self.graph = CouplingGraph(instances, connections, signals, extra)
+        acceleration = make_acceleration(opts.acceleration, opts.relaxation, opts.iqn_reuse, opts.iqn_filter)
+        pairs = CompatibilityPairs(self.graph, opts.compatibility, CompatibilityNorm(opts.compatibility_tol))
+        scheme_class = SCHEMES[(opts.scheme, opts.iterative)]
+        self.scheme: CouplingScheme = scheme_class(
+            self.graph, order, acceleration, pairs,
+            tolerances=opts.tolerances, default_tolerance=opts.default_tolerance, min_iterations=opts.min_iterations, max_iterations=opts.max_iterations,
+            on_nonconvergence=opts.on_nonconvergence, extrapolation=Extrapolation(opts.extrapolation),
+        )
+        self.statistics = RunStatistics()
+        self.initial_stats: StepStats | None = None
+        self.time = math.nan
+        self.step_size = math.nan
+        self.steps = 0
+        self._start_time = math.nan
+        self._anchor = (math.nan, 0)  # (time, step count) from which uniform steps are counted
+
+    # ---------------------------------------------------------------- running
+
+    def initialize(self, start_time: float = 0.0, step_size: float = 1e-3, stop_time: float | None = None) -> StepStats:
+        """setupExperiment/enterInitializationMode, the initial algebraic loop, exitInitializationMode."""
+        if not step_size > 0:
+            raise ScenarioError(f"step_size must be > 0, got {step_size}")
+        for inst in self.scheme.instances:
+            inst.enter_initialization(start_time, stop_time)
+        self.initial_stats = self.scheme.initialize(start_time)
+        for inst in self.scheme.instances:
+            inst.exit_initialization(start_time)
+        self.scheme.accept_initial(start_time)
+        self.time = self._start_time = start_time
+        self.step_size = step_size
+        self._anchor = (start_time, 0)
+        return self.initial_stats
+
+    def step(self, step_size: float | None = None) -> StepStats:
+        """One communication step (of `step_size`, default the initialized one)."""
+        if math.isnan(self.time):
+            raise ScenarioError("call Master.initialize() before step()")
+        h = self.step_size if step_size is None else step_size
+        fmu_before = self._fmu_seconds()
+        wall = time.perf_counter()
+        stats = self.scheme.step(self.time, h, self.steps + 1)
+        stats.wall_seconds = time.perf_counter() - wall
+        stats.fmu_seconds = self._fmu_seconds() - fmu_before
+        self.steps += 1
+        if h == self.step_size:
+            anchor_time, anchor_steps = self._anchor
+            self.time = anchor_time + (self.steps - anchor_steps) * h  # no drift from summing h
+        else:
+            self.time = self.time + h
+            self._anchor = (self.time, self.steps)
+        stats.time = self.time
+        self.statistics.record(stats)
+        return stats
+
+    def run(self, stop_time: float, on_step: Callable[[float, StepStats], None] | None = None) -> dict:
+        """Step until `stop_time` (the last step shortened if needed); returns summary()."""
+        h = self.step_size
+        while stop_time - self.time > 1e-9 * h:
+            remaining = stop_time - self.time
+            stats = self.step(None if remaining >= h * (1 - 1e-9) else remaining)
+            if on_step is not None:
+                on_step(self.time, stats)
+        return self.summary()
+
+    def read(self, outputs: "VariableGroup | Sequence[VariableGroup]"):
+        """Current values of one group (an array) or of several (a list of arrays)."""
+        if isinstance(outputs, VariableGroup):
+            return outputs.get()
+        return [group.get() for group in outputs]
+
+    def terminate(self) -> None:
+        """Terminate and free every instance (safe to call after an error, and twice)."""
+        for inst in self.instances.values():
+            inst.terminate()
+
+    # ---------------------------------------------------------------- results
+
+    def summary(self) -> dict:
+        """Steps, iterations, residuals, rollbacks, unconverged steps, FMU call statistics, overhead."""
+        out = self.statistics.summary({name: inst.stats for name, inst in self.instances.items()})
+        out["scheme"] = self.scheme.name
+        out["acceleration"] = type(self.scheme.acceleration).__name__
+        out["initialization"] = self.initial_stats.as_dict() if self.initial_stats else None
+        return out
+
+    @property
+    def acceleration(self) -> Acceleration:
+        return self.scheme.acceleration
+
+    def _fmu_seconds(self) -> float:
+        return sum(inst.stats.total_seconds for inst in self.instances.values())
+
+    def __enter__(self) -> "Master":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.terminate()

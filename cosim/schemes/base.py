@@ -1,0 +1,211 @@
+"""One communication step of a coupling scheme: the template behind every scheme.
+
+`CouplingScheme.step()` does the bookkeeping (predictor, state save/restore, convergence,
+acceleration, statistics); a scheme only says which connection values it iterates on and whether
+an instance's inputs come from values updated earlier in the same sweep (Gauss–Seidel) or from
+the iterate (Jacobi). Explicit variants are the same classes with `iterative = False`.
+
+Acceptance rule: a step is accepted in the FMU state reached by evaluating an iterate whose
+residual (and compatibility, if declared) met the tolerance; no acceleration is applied after
+that evaluation. If `max_iterations` evaluations do not get there, the step raises
+ConvergenceError, or with on_nonconvergence="warn" is accepted, flagged and logged.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from abc import ABC, abstractmethod
+from typing import ClassVar, Mapping, Sequence
+
+import numpy as np
+
+from cosim.acceleration import Acceleration
+from cosim.convergence import CompatibilityNorm, ResidualNorm, Tolerance
+from cosim.coupling import CouplingGraph
+from cosim.errors import ConvergenceError, FmuError
+from cosim.extrapolation import Extrapolation
+from cosim.statistics import StepStats
+
+log = logging.getLogger("cosim.master")
+
+
+class CompatibilityPairs:
+    """Eq. 21 pairs resolved to positions in the instances' output groups, grouped by instance pair."""
+
+    def __init__(self, graph: CouplingGraph, pairs: Sequence[tuple[str, str, str, str]], norm: CompatibilityNorm):
+        self.norm = norm
+        blocks: dict[tuple[str, str], tuple[list[int], list[int]]] = {}
+        for a, var_a, b, var_b in pairs:
+            pos_a, pos_b = blocks.setdefault((a, b), ([], []))
+            pos_a.append(graph.output_position(a, var_a))
+            pos_b.append(graph.output_position(b, var_b))
+        self.blocks = [(a, np.asarray(pa, dtype=np.intp), b, np.asarray(pb, dtype=np.intp))
+                       for (a, b), (pa, pb) in blocks.items()]
+
+    def measure(self, outputs: dict[str, np.ndarray]) -> float:
+        if not self.blocks:
+            return math.nan
+        return max(self.norm.norm(outputs[a][pa], outputs[b][pb]) for a, pa, b, pb in self.blocks)
+
+
+class CouplingScheme(ABC):
+    """Template of a communication step; subclasses choose the iterated connections and the sweep."""
+
+    name: ClassVar[str]
+    iterative: ClassVar[bool] = True
+    reads_latest: ClassVar[bool]  # True: inputs see values produced earlier in the same sweep
+
+    def __init__(
+        self,
+        graph: CouplingGraph,
+        order: Sequence[str],
+        acceleration: Acceleration,
+        compatibility: CompatibilityPairs,
+        *,
+        tolerances: Mapping[str, Tolerance],
+        default_tolerance: Tolerance | None,
+        min_iterations: int,
+        max_iterations: int,
+        on_nonconvergence: str,
+        extrapolation: Extrapolation,
+    ):
+        self.graph = graph
+        self.order = list(order)
+        self.instances = [graph.instances[name] for name in self.order]
+        self.acceleration = acceleration
+        self.compatibility = compatibility
+        self.min_iterations = min_iterations
+        self.max_iterations = max_iterations
+        self.on_nonconvergence = on_nonconvergence
+        self.extrapolation = extrapolation
+        self.iterated = self._iterated_connections()
+        quantities = [graph.quantities[k] for k in self.iterated]
+        self.residual_norm = ResidualNorm(quantities, tolerances, default_tolerance)
+        self.acceleration.setup(quantities)
+        self.values = np.zeros(graph.size)
+        self.outputs: dict[str, np.ndarray] = {name: np.empty(0) for name in self.order}
+        self._empty = np.empty(0)
+
+    @abstractmethod
+    def _iterated_connections(self) -> np.ndarray:
+        """Indices of the connection values the fixed point is formulated on."""
+
+    # ---------------------------------------------------------------- the sweep
+
+    def _sweep(self, x: np.ndarray, signals: np.ndarray, t: float, h: float, advance: bool) -> np.ndarray:
+        """Evaluate the fixed-point map once: set inputs, doStep (if `advance`), read outputs."""
+        c = self.values
+        c[self.iterated] = x
+        inputs = c if self.reads_latest else c.copy()
+        graph = self.graph
+        for name, inst in zip(self.order, self.instances):
+            graph.set_inputs(name, inputs, signals)
+            if advance:
+                inst.do_step(t, h, self.iterative)
+            group = graph.ports[name].outputs
+            out = group.get() if group is not None else self._empty
+            self.outputs[name] = out
+            graph.map_outputs(name, out, c)
+        return c
+
+    def read_outputs(self) -> np.ndarray:
+        """Read every instance's outputs (no inputs set) into the connection values."""
+        for name in self.order:
+            group = self.graph.ports[name].outputs
+            out = group.get() if group is not None else self._empty
+            self.outputs[name] = out
+            self.graph.map_outputs(name, out, self.values)
+        return self.values.copy()
+
+    def _measure(self, x: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, float, float, bool]:
+        g = c[self.iterated]
+        r = g - x
+        residual = self.residual_norm(r, g)
+        compat = self.compatibility.measure(self.outputs)
+        ok = residual <= 1.0 and self.compatibility.norm.satisfied(compat)
+        return r, residual, compat, ok
+
+    # ---------------------------------------------------------------- initialisation
+
+    def initialize(self, t0: float) -> StepStats:
+        """Iterate the initial algebraic loop in initialisation mode: plain fixed point, no doStep."""
+        try:
+            return self._initialize(t0)
+        except FmuError as exc:
+            raise FmuError(f"initialisation at t={t0:.9g} s: {exc}") from exc
+
+    def _initialize(self, t0: float) -> StepStats:
+        signals = self.graph.signal_values(t0)
+        x = self.read_outputs()[self.iterated]
+        iterations = 0
+        while True:
+            iterations += 1
+            c = self._sweep(x, signals, t0, 0.0, advance=False)
+            r, residual, compat, ok = self._measure(x, c)
+            if ok or iterations >= self.max_iterations:
+                break
+            x = x + r
+        stats = StepStats(step=0, time=t0, iterations=iterations, residual=residual, compatibility=compat,
+                          converged=ok, accepted_unconverged=not ok)
+        if not ok:
+            self._not_converged(stats, "the initial algebraic loop")
+        return stats
+
+    def accept_initial(self, t0: float) -> None:
+        """After exitInitializationMode: the values at t0 start the predictor's history."""
+        self.extrapolation.push(t0, self.read_outputs())
+
+    # ---------------------------------------------------------------- one step
+
+    def step(self, t: float, h: float, step_index: int) -> StepStats:
+        """Advance every instance from t to t + h; returns the step's statistics."""
+        try:
+            return self._step(t, h, step_index)
+        except FmuError as exc:
+            raise FmuError(f"step {step_index} (t={t:.9g} s -> {t + h:.9g} s): {exc}") from exc
+
+    def _step(self, t: float, h: float, step_index: int) -> StepStats:
+        t_end = t + h
+        signals = self.graph.signal_values(t_end)
+        x = self.extrapolation.predict(t_end)[self.iterated]
+        if not self.iterative:
+            c = self._sweep(x, signals, t, h, advance=True)
+            _, residual, compat, ok = self._measure(x, c)
+            self.extrapolation.push(t_end, c)
+            return StepStats(step=step_index, time=t_end, iterations=1, residual=residual, compatibility=compat,
+                             converged=ok, accepted_unconverged=not ok)
+        for inst in self.instances:
+            inst.save_state()
+        iterations = rollbacks = 0
+        while True:
+            iterations += 1
+            if iterations > 1:
+                for inst in self.instances:
+                    inst.restore_state()
+                rollbacks += 1
+            c = self._sweep(x, signals, t, h, advance=True)
+            r, residual, compat, ok = self._measure(x, c)
+            if (ok and iterations >= self.min_iterations) or iterations >= self.max_iterations:
+                break
+            x = self.acceleration.next_iterate(x, r)
+        stats = StepStats(step=step_index, time=t_end, iterations=iterations, residual=residual,
+                          compatibility=compat, rollbacks=rollbacks, converged=ok, accepted_unconverged=not ok)
+        if not ok:
+            self._not_converged(stats, f"step {step_index}")
+        self.acceleration.step_converged()
+        self.extrapolation.push(t_end, c)
+        return stats
+
+    def _not_converged(self, stats: StepStats, what: str) -> None:
+        message = (
+            f"{what} at t={stats.time:.9g} s did not converge in {stats.iterations} iterations "
+            f"({self.name}): residual {stats.residual:.3g} (scaled max norm, 1 = tolerance)"
+        )
+        if not math.isnan(stats.compatibility):
+            message += f", compatibility {stats.compatibility:.3g} m (tolerance {self.compatibility.norm.tolerance:.3g} m)"
+        if self.on_nonconvergence == "warn":
+            log.warning("%s; accepted unconverged as requested (on_nonconvergence='warn')", message)
+            return
+        raise ConvergenceError(message, time=stats.time, step=stats.step, iterations=stats.iterations,
+                               residual=stats.residual)

@@ -1,0 +1,110 @@
+"""Counters of the coupling: per-FMU call counts and times, per-step iteration records, run summary."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+CALL_KINDS = ("do_step", "get", "set", "get_state", "set_state", "free_state", "setup")
+
+
+class CallStats:
+    """Number of calls and seconds spent in each kind of FMI call of one FMU instance."""
+
+    __slots__ = ("calls", "seconds")
+
+    def __init__(self) -> None:
+        self.calls = dict.fromkeys(CALL_KINDS, 0)
+        self.seconds = dict.fromkeys(CALL_KINDS, 0.0)
+
+    def add(self, kind: str, seconds: float) -> None:
+        self.calls[kind] += 1
+        self.seconds[kind] += seconds
+
+    @property
+    def total_seconds(self) -> float:
+        return sum(self.seconds.values())
+
+    def as_dict(self) -> dict:
+        return {"calls": dict(self.calls), "seconds": dict(self.seconds)}
+
+
+@dataclass
+class StepStats:
+    """What one accepted communication step cost and how well it converged.
+
+    `residual` is the scaled max norm of the last fixed-point residual (1 = at the tolerance);
+    `compatibility` the Eq. 21 norm in metres (NaN without pairs). `wall_seconds` is the whole
+    step, `fmu_seconds` the part spent inside FMU calls; the rest is the master's overhead.
+    """
+
+    step: int
+    time: float
+    iterations: int
+    residual: float
+    compatibility: float = math.nan
+    rollbacks: int = 0
+    converged: bool = False
+    accepted_unconverged: bool = False
+    wall_seconds: float = 0.0
+    fmu_seconds: float = 0.0
+
+    @property
+    def overhead_seconds(self) -> float:
+        return max(self.wall_seconds - self.fmu_seconds, 0.0)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class RunStatistics:
+    """Accumulates StepStats into the numbers of the run summary (without keeping every step)."""
+
+    steps: int = 0
+    iterations: int = 0
+    max_iterations: int = 0
+    max_residual: float = 0.0
+    max_compatibility: float = math.nan
+    rollbacks: int = 0
+    unconverged_steps: int = 0
+    wall_seconds: float = 0.0
+    fmu_seconds: float = 0.0
+    unconverged_times: list[float] = field(default_factory=list)
+
+    def record(self, stats: StepStats) -> None:
+        self.steps += 1
+        self.iterations += stats.iterations
+        self.max_iterations = max(self.max_iterations, stats.iterations)
+        self.max_residual = max(self.max_residual, stats.residual)
+        if not math.isnan(stats.compatibility):
+            self.max_compatibility = (
+                stats.compatibility if math.isnan(self.max_compatibility)
+                else max(self.max_compatibility, stats.compatibility)
+            )
+        self.rollbacks += stats.rollbacks
+        if not stats.converged:
+            self.unconverged_steps += 1
+            if len(self.unconverged_times) < 100:
+                self.unconverged_times.append(stats.time)
+        self.wall_seconds += stats.wall_seconds
+        self.fmu_seconds += stats.fmu_seconds
+
+    def summary(self, call_stats: dict[str, CallStats]) -> dict:
+        overhead = max(self.wall_seconds - self.fmu_seconds, 0.0)
+        return {
+            "steps": self.steps,
+            "mean_iterations": self.iterations / self.steps if self.steps else 0.0,
+            "max_iterations": self.max_iterations,
+            "max_residual": self.max_residual,
+            "max_compatibility": self.max_compatibility,
+            "rollbacks": self.rollbacks,
+            "unconverged_steps": self.unconverged_steps,
+            "unconverged_times": list(self.unconverged_times),
+            "wall_seconds": self.wall_seconds,
+            "fmu_seconds": self.fmu_seconds,
+            "master_overhead_seconds": overhead,
+            "master_overhead_per_iteration_us": 1e6 * overhead / self.iterations if self.iterations else 0.0,
+            "master_overhead_ratio": overhead / self.fmu_seconds if self.fmu_seconds > 0 else math.nan,
+            "instances": {name: stats.as_dict() for name, stats in call_stats.items()},
+        }

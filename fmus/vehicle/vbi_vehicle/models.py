@@ -1,0 +1,228 @@
+"""The three vehicle models behind one contract: place(w, wdot) at t0, then step(h, w, wdot) per time step.
+
+Inputs are the road displacement and rate under each wheel at the end of the step; afterwards
+`contact_force` (total, compressive positive), `wheel_z` and `body` (z, z', z'', theta, theta', theta'')
+hold the values at t+h. Displacements are measured from static equilibrium on a flat rigid road.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .matrices import axle_arms, body_dofs, suspension_matrices
+from .newmark import NewmarkSolver
+from .parameters import VehicleParameters
+from .road import RoadSequence
+from .statics import equilibrium, static_axle_loads
+
+BODY_OUTPUTS = ("body_z", "body_zdot", "body_zddot", "body_pitch", "body_pitch_rate", "body_pitch_acc")
+
+
+class MovingVehicle:
+    """Rigid body (bounce, pitch) on n suspended wheels; rigid contact prescribes a wheel, a tyre frees it.
+
+    Free DOFs (body and tyred wheels) are integrated by Newmark average acceleration; rigid-contact
+    wheels are prescribed from the road sequence and enter the right-hand side. Internally the DOFs
+    are reordered as [body, tyred wheels, rigid wheels] so that free and prescribed parts are slices.
+    """
+
+    def __init__(self, params: VehicleParameters):
+        self.params = params
+        n = params.n_axles
+        nb = body_dofs(params)
+        m, C, K = suspension_matrices(params)
+        kt = np.asarray(params.tyre_stiffness)
+        ct = np.asarray(params.tyre_damping)
+        wheels = nb + np.arange(n)
+        K[wheels, wheels] += kt
+        C[wheels, wheels] += ct
+        rigid = np.asarray(params.rigid_contact)
+        order = np.concatenate([np.arange(nb), wheels[~rigid], wheels[rigid]])
+        m, C, K = m[order], C[np.ix_(order, order)], K[np.ix_(order, order)]
+        nf = nb + int((~rigid).sum())
+        self._nb, self._nf = nb, nf
+        axle_dof = np.argsort(order)[nb:]               # internal index of each axle's wheel DOF
+        contiguous = np.array_equal(axle_dof, np.arange(nb, nb + n))
+        self._axle_dof = slice(nb, nb + n) if contiguous else axle_dof
+        self._has_rigid, self._has_tyre = bool(rigid.any()), bool((~rigid).any())
+        self._tyred_axles = np.flatnonzero(~rigid)
+        self._rigid_axles = np.flatnonzero(rigid)
+        self._rigid = rigid
+        self._arms = axle_arms(params)
+        self._m, self._C, self._K = m, C, K
+        self._K_fp, self._C_fp = K[:nf, nf:], C[:nf, nf:]
+        self._solver = NewmarkSolver(m[:nf], C[:nf, :nf], K[:nf, :nf])
+        self._kt_free, self._ct_free = kt[self._tyred_axles], ct[self._tyred_axles]
+        self._kt, self._ct = kt, ct
+        self._k = np.asarray(params.suspension_stiffness)
+        self._c = np.asarray(params.suspension_damping)
+        self._mw = np.asarray(params.wheel_mass)
+        # m_w z'' of rigid wheels, per axle: wheel mass (0 for tyred axles) times the prescribed
+        # acceleration a[nf:] gathered into axle order
+        self._rigid_mw = np.where(rigid, self._mw, 0.0)
+        self._rigid_order = np.clip(np.cumsum(rigid) - 1, 0, None)
+        self.static_load = static_axle_loads(params)
+        self.road = RoadSequence(n, params.road_rate_source)
+        nd = nb + n
+        self._dofs = np.zeros((3, nd))                 # internal order: rows q, v, a
+        self.contact_force = self.static_load.copy()
+
+    def _tyre_load(self, with_rate: bool = True) -> np.ndarray:
+        """Load of the tyre springs/dampers on the free DOFs: k_t w + c_t w' on tyred wheel rows."""
+        load = np.zeros(self._nf)
+        axles = self._tyred_axles
+        load[self._nb:] = self._kt_free * self.road.w[axles]
+        if with_rate:
+            load[self._nb:] += self._ct_free * self.road.wdot[axles]
+        return load
+
+    def place(self, road_w, road_wdot) -> None:
+        """Static equilibrium on road displacements w at t0; body at rest, wheels moving with the road.
+
+        Rigid wheels take the road rate; massless tyred wheels take the rate their dampers impose
+        (c_t w' / (c + c_t)); massive tyred wheels start at rest. Accelerations of massive DOFs
+        follow from the equations of motion; massless ones and the road acceleration start at 0.
+        """
+        self.road.start(road_w, road_wdot)
+        nb, nf = self._nb, self._nf
+        q, v, a = self._dofs
+        self._dofs[:] = 0.0
+        q[nf:] = self.road.w[self._rigid_axles]
+        v[nf:] = self.road.wdot[self._rigid_axles]
+        q[:nf] = equilibrium(self._K, np.arange(nf), np.arange(nf, len(q)), q[nf:], self._tyre_load(False))
+        for row, axle in zip(range(nb, nf), self._tyred_axles):
+            damping = self._c[axle] + self._ct[axle]
+            if self._m[row] == 0.0 and damping > 0.0:
+                v[row] = self._ct[axle] * self.road.wdot[axle] / damping
+        residual = self._tyre_load() - self._K[:nf] @ q - self._C[:nf] @ v
+        massive = np.flatnonzero(self._m[:nf] > 0.0)
+        a[massive] = residual[massive] / self._m[massive]
+        self._update_force()
+
+    def step(self, h: float, road_w, road_wdot) -> None:
+        """Advance by h with the road displacement (and rate) under each wheel at t+h."""
+        road = self.road
+        road.advance(h, road_w, road_wdot)
+        nf = self._nf
+        q, v, a = self._dofs
+        rigid = self._rigid_axles
+        q[nf:] = road.w[rigid]
+        v[nf:] = road.wdot[rigid]
+        a[nf:] = road.wddot[rigid]
+        load = self._tyre_load() - self._K_fp @ q[nf:] - self._C_fp @ v[nf:]
+        q[:nf], v[:nf], a[:nf] = self._solver.step(h, q[:nf], v[:nf], a[:nf], load)
+        self._update_force()
+
+    def _update_force(self) -> None:
+        nb = self._nb
+        q, v, a = self._dofs
+        body_q, body_v = q[:nb], v[:nb]
+        wheel_q, wheel_v = q[self._axle_dof], v[self._axle_dof]
+        extension = self._arms @ body_q - wheel_q
+        extension_rate = self._arms @ body_v - wheel_v
+        force = self.static_load - self._k * extension - self._c * extension_rate
+        if self._has_rigid:
+            force += self._rigid_mw * a[self._nf:][self._rigid_order]
+        if self._has_tyre:
+            tyred, road = self._tyred_axles, self.road
+            force[tyred] = (self.static_load[tyred] + self._kt_free * (road.w[tyred] - wheel_q[tyred])
+                            + self._ct_free * (road.wdot[tyred] - wheel_v[tyred]))
+        self.contact_force = force
+
+    @property
+    def wheel_z(self) -> np.ndarray:
+        return self._dofs[0, self._axle_dof]
+
+    @property
+    def body(self) -> tuple[float, ...]:
+        q, v, a = self._dofs
+        if self._nb == 1:
+            return (q[0], v[0], a[0], 0.0, 0.0, 0.0)
+        return (q[0], v[0], a[0], q[1], v[1], a[1])
+
+    def get_state(self) -> tuple:
+        return self._dofs.copy(), self.road.get_state(), self.contact_force.copy()
+
+    def set_state(self, state: tuple) -> None:
+        dofs, road, force = state
+        np.copyto(self._dofs, dofs)
+        self.road.set_state(road)
+        self.contact_force = force.copy()
+
+
+class MovingMass:
+    """Each axle a point mass M_i = F_s,i / g in rigid contact: F_i = M_i (g + w''_i); no suspension."""
+
+    def __init__(self, params: VehicleParameters):
+        self.params = params
+        self.static_load = static_axle_loads(params)
+        self.mass = self.static_load / params.gravity
+        self.road = RoadSequence(params.n_axles, params.road_rate_source)
+        self.contact_force = self.static_load.copy()
+
+    def place(self, road_w, road_wdot) -> None:
+        self.road.start(road_w, road_wdot)
+        self._update_force()
+
+    def step(self, h: float, road_w, road_wdot) -> None:
+        self.road.advance(h, road_w, road_wdot)
+        self._update_force()
+
+    def _update_force(self) -> None:
+        self.contact_force = self.mass * (self.params.gravity + self.road.wddot)
+
+    @property
+    def wheel_z(self) -> np.ndarray:
+        return self.road.w
+
+    @property
+    def body(self) -> tuple[float, ...]:
+        """Mass-weighted mean motion of the axle masses; no pitch."""
+        share = self.mass / self.mass.sum()
+        road = self.road
+        return (share @ road.w, share @ road.wdot, share @ road.wddot, 0.0, 0.0, 0.0)
+
+    def get_state(self) -> dict:
+        return {"road": self.road.get_state()}
+
+    def set_state(self, state: dict) -> None:
+        self.road.set_state(state["road"])
+        self._update_force()
+
+
+class MovingForce:
+    """Constant axle loads F_i = F_s,i; the wheels follow the road, nothing else moves."""
+
+    def __init__(self, params: VehicleParameters):
+        self.params = params
+        self.static_load = static_axle_loads(params)
+        self.contact_force = self.static_load.copy()
+        self._w = np.zeros(params.n_axles)
+
+    def place(self, road_w, road_wdot) -> None:
+        self._w[:] = road_w
+
+    def step(self, h: float, road_w, road_wdot) -> None:
+        self._w[:] = road_w
+
+    @property
+    def wheel_z(self) -> np.ndarray:
+        return self._w
+
+    @property
+    def body(self) -> tuple[float, ...]:
+        return (0.0,) * 6
+
+    def get_state(self) -> dict:
+        return {"w": self._w.copy()}
+
+    def set_state(self, state: dict) -> None:
+        np.copyto(self._w, state["w"])
+
+
+MODEL_CLASSES = {"moving_vehicle": MovingVehicle, "moving_mass": MovingMass, "moving_force": MovingForce}
+
+
+def build_model(params: VehicleParameters):
+    """The model selected by params.model."""
+    return MODEL_CLASSES[params.model](params)

@@ -1,0 +1,263 @@
+"""FMI 2.0 co-simulation wrapper of the vehicle core (`vbi_vehicle`); variables as in docs/interface.md.
+
+Setters only store values; the model is built when initialisation ends (or lazily when an output
+is read during initialisation, so a master can iterate the initial force-displacement loop).
+
+No Python exception may leave an FMI call: pythonfmu 0.7 then releases the instance's Python
+objects (cleanPyObject) without forgetting them, and any later call on that instance, freeInstance
+included, touches freed memory. Errors are therefore logged with status error; invalid parameters
+give NaN outputs and make every doStep return fmi2Discard.
+"""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu.enums import Fmi2Status
+
+from vbi_vehicle import BODY_OUTPUTS, MAX_AXLES, PathMotion, VehicleParameters, build_model
+
+SCALAR_DEFAULTS = {
+    "body_mass": 1.0e4,
+    "body_pitch_inertia": 1.0e5,
+    "start_position": 0.0,
+    "speed": 20.0,
+    "acceleration": 0.0,
+    "gravity": 9.81,
+}
+AXLE_DEFAULTS = {
+    "axle_offset": [2.0 - 4.0 * i for i in range(MAX_AXLES)],
+    "suspension_stiffness": [5.0e5] * MAX_AXLES,
+    "suspension_damping": [1.0e4] * MAX_AXLES,
+    "wheel_mass": [0.0] * MAX_AXLES,
+    "tyre_stiffness": [0.0] * MAX_AXLES,
+    "tyre_damping": [0.0] * MAX_AXLES,
+}
+STRING_DEFAULTS = {"model": "moving_vehicle", "road_rate_source": "newmark"}
+OUTPUT_ARRAYS = ("contact_force", "wheel_z", "wheel_x")
+
+
+class VbiVehicle(Fmi2Slave):
+    """Multi-axle vehicle (moving vehicle / moving mass / moving force) for vehicle-bridge interaction."""
+
+    author = "vbi-cosim"
+    description = "Vehicle for vehicle-bridge interaction: rigid body with pitch on n axles, moving mass, moving force"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._strings = dict(STRING_DEFAULTS)
+        self._n_axles = 2
+        self._scalars = dict(SCALAR_DEFAULTS)
+        self._axles = {name: list(values) for name, values in AXLE_DEFAULTS.items()}
+        self._inputs = np.zeros((2, MAX_AXLES))          # rows road_w, road_wdot
+        self._road_w, self._road_wdot = self._inputs[0], self._inputs[1]
+        self._out = {name: np.zeros(MAX_AXLES) for name in OUTPUT_ARRAYS}
+        self._body = [0.0] * len(BODY_OUTPUTS)
+        self._start_time = 0.0
+        self._time = 0.0
+        self._frozen = None      # parameter snapshot the current model was built from
+        self._model = None
+        self._motion = None
+        self._initialized = False
+        self._stale = True       # outputs must be recomputed before the next read (initialisation only)
+        self._error = None       # why the model could not be built, if it could not
+        self._register()
+
+    # ---- variables -------------------------------------------------------------------------------
+    def _register(self) -> None:
+        par, fixed = Fmi2Causality.parameter, Fmi2Variability.fixed
+        for name in STRING_DEFAULTS:
+            self.register_variable(String(
+                name, causality=par, variability=fixed,
+                getter=lambda n=name: self._strings[n], setter=lambda v, n=name: self._set_string(n, v)))
+        self.register_variable(Integer(
+            "n_axles", causality=par, variability=fixed,
+            getter=lambda: self._n_axles, setter=self._set_n_axles))
+        for name in SCALAR_DEFAULTS:
+            self.register_variable(Real(
+                name, causality=par, variability=fixed,
+                getter=lambda n=name: self._scalars[n], setter=lambda v, n=name: self._set_scalar(n, v)))
+        for name in AXLE_DEFAULTS:
+            for i in range(MAX_AXLES):
+                self.register_variable(Real(
+                    f"{name}[{i}]", causality=par, variability=fixed,
+                    getter=lambda n=name, i=i: self._axles[n][i],
+                    setter=lambda v, n=name, i=i: self._set_axle(n, i, v)))
+        for name, array in (("road_w", self._road_w), ("road_wdot", self._road_wdot)):
+            for i in range(MAX_AXLES):
+                self.register_variable(Real(
+                    f"{name}[{i}]", causality=Fmi2Causality.input,
+                    getter=lambda a=array, i=i: float(a[i]),
+                    setter=lambda v, a=array, i=i: self._set_input(a, i, v)))
+        for name in OUTPUT_ARRAYS:
+            for i in range(MAX_AXLES):
+                self.register_variable(Real(
+                    f"{name}[{i}]", causality=Fmi2Causality.output,
+                    getter=lambda n=name, i=i: self._read_array(n, i)))
+        for k, name in enumerate(BODY_OUTPUTS):
+            self.register_variable(Real(
+                name, causality=Fmi2Causality.output, getter=lambda k=k: self._read_body(k)))
+
+    def _may_change_parameter(self, name: str) -> bool:
+        """Parameters are fixed: after initialisation a set is refused (logged) and ignored."""
+        if self._initialized:
+            self.log(f"{name} is a fixed parameter and cannot be set after initialisation", Fmi2Status.error)
+            return False
+        self._stale = True
+        return True
+
+    def _set_string(self, name: str, value: str) -> None:
+        if self._may_change_parameter(name):
+            self._strings[name] = str(value)
+
+    def _set_n_axles(self, value: int) -> None:
+        if self._may_change_parameter("n_axles"):
+            self._n_axles = int(value)
+
+    def _set_scalar(self, name: str, value: float) -> None:
+        if self._may_change_parameter(name):
+            self._scalars[name] = float(value)
+
+    def _set_axle(self, name: str, i: int, value: float) -> None:
+        if self._may_change_parameter(f"{name}[{i}]"):
+            self._axles[name][i] = float(value)
+
+    def _set_input(self, array: np.ndarray, i: int, value: float) -> None:
+        array[i] = value
+        if not self._initialized:
+            self._stale = True
+
+    def _read_array(self, name: str, i: int) -> float:
+        if self._stale:
+            self._prepare()
+        return float(self._out[name][i])
+
+    def _read_body(self, k: int) -> float:
+        if self._stale:
+            self._prepare()
+        return float(self._body[k])
+
+    # ---- model -----------------------------------------------------------------------------------
+    def _snapshot(self) -> tuple:
+        """Immutable copy of every parameter value (compared on state restore)."""
+        return (tuple(self._strings.items()), self._n_axles, tuple(self._scalars.items()),
+                tuple((name, tuple(values)) for name, values in self._axles.items()), self._start_time)
+
+    def _restore_snapshot(self, snapshot: tuple) -> None:
+        strings, n_axles, scalars, axles, start_time = snapshot
+        self._strings = dict(strings)
+        self._n_axles = n_axles
+        self._scalars = dict(scalars)
+        self._axles = {name: list(values) for name, values in axles}
+        self._start_time = start_time
+
+    def _build(self) -> None:
+        """Build the model and the path motion from the current parameters (if they changed)."""
+        snapshot = self._snapshot()
+        if self._model is not None and snapshot == self._frozen:
+            return
+        n = self._n_axles
+        if not 1 <= n <= MAX_AXLES:
+            raise ValueError(f"n_axles must be 1..{MAX_AXLES}, got {n}")
+        s = self._scalars
+        params = VehicleParameters(
+            model=self._strings["model"],
+            road_rate_source=self._strings["road_rate_source"],
+            body_mass=s["body_mass"], body_pitch_inertia=s["body_pitch_inertia"], gravity=s["gravity"],
+            **{name: values[:n] for name, values in self._axles.items()})
+        motion = PathMotion(s["start_position"], s["speed"], s["acceleration"], self._start_time)
+        self._model, self._motion, self._frozen = build_model(params), motion, snapshot
+
+    def _build_or_flag(self) -> bool:
+        """Build the model; on invalid parameters log why, set NaN outputs and return False."""
+        try:
+            self._build()
+        except ValueError as err:
+            self._error = f"invalid vehicle parameters: {err}"
+            self.log(self._error, Fmi2Status.error)
+            self._model = None
+            for values in self._out.values():
+                values[:] = np.nan
+            self._body = [np.nan] * len(BODY_OUTPUTS)
+            return False
+        self._error = None
+        return True
+
+    def _prepare(self) -> None:
+        """Static equilibrium on the current road inputs at the start time; outputs updated."""
+        self._stale = False
+        if not self._build_or_flag():
+            return
+        n = self._n_axles
+        self._model.place(self._road_w[:n], self._road_wdot[:n])
+        self._time = self._start_time
+        self._publish()
+
+    def _publish(self) -> None:
+        model, n = self._model, self._n_axles
+        self._out["contact_force"][:n] = model.contact_force
+        self._out["wheel_z"][:n] = model.wheel_z
+        x_c = self._motion.centroid(self._time)
+        self._out["wheel_x"][:] = x_c + np.asarray(self._axles["axle_offset"])
+        self._body = model.body
+
+    # ---- FMI calls -------------------------------------------------------------------------------
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self._start_time = float(start_time)
+        self._time = self._start_time
+        self._stale = True
+
+    def exit_initialization_mode(self):
+        self._prepare()
+        self._initialized = True
+
+    def do_step(self, current_time, step_size):
+        if self._error is not None:
+            self.log(self._error, Fmi2Status.error)
+            return False
+        n = self._n_axles
+        try:
+            self._model.step(step_size, self._road_w[:n], self._road_wdot[:n])
+        except Exception as err:  # an escaping exception would corrupt the pythonfmu instance
+            self.log(f"vehicle step failed at t = {current_time}: {err!r}", Fmi2Status.error)
+            return False
+        self._time = current_time + step_size
+        self._publish()
+        return True
+
+    # ---- FMU state -------------------------------------------------------------------------------
+    def _get_fmu_state(self):
+        return {
+            "parameters": self._frozen if self._initialized and self._model is not None else self._snapshot(),
+            "initialized": self._initialized,
+            "time": self._time,
+            "inputs": self._inputs.copy(),
+            "model": self._model.get_state() if self._model is not None and self._initialized else None,
+        }
+
+    def _set_fmu_state(self, state):
+        parameters = state["parameters"]
+        if parameters is not self._frozen and parameters != self._frozen:
+            self._restore_snapshot(parameters)
+            self._model = None
+        if state["initialized"] and self._model is None:
+            self._build_or_flag()
+        np.copyto(self._inputs, state["inputs"])
+        self._time = state["time"]
+        self._initialized = state["initialized"]
+        if self._initialized and state["model"] is not None and self._model is not None:
+            self._model.set_state(state["model"])
+            self._publish()
+            self._stale = False
+        else:
+            self._stale = True
+
+    @staticmethod
+    def _fmu_state_to_bytes(state) -> bytes:
+        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes):
+        return pickle.loads(state)

@@ -1,0 +1,83 @@
+"""FMI 3.0 test FMU for the master (pythonfmu3): mass B on a ground spring, driven by a force.
+
+Same physics as master_test_mass_b.py. Scalar Float64 variables with explicit setters (pythonfmu3's
+default array setter breaks on numpy >= 2.4) plus an output array `state` = [x, v] to exercise
+FMI 3 array-element addressing ("state[0]").
+"""
+
+import pickle
+
+from pythonfmu3 import Dimension, Fmi3Causality, Fmi3Slave, Fmi3Variability, Float64
+
+
+class NewmarkSdof:
+    """m a + c v + k x = f with Newmark average acceleration and the load given at the step end."""
+
+    def __init__(self, m, c, k):
+        self.m, self.c, self.k = m, c, k
+        self.x = self.v = self.a = 0.0
+
+    def start(self, x, v, f):
+        self.x, self.v = x, v
+        self.a = (f - self.c * v - self.k * x) / self.m
+
+    def step(self, h, f_end):
+        m, c, k = self.m, self.c, self.k
+        keff = 4.0 * m / h**2 + 2.0 * c / h + k
+        rhs = f_end + m * (4.0 / h**2 * self.x + 4.0 / h * self.v + self.a) + c * (2.0 / h * self.x + self.v)
+        x1 = rhs / keff
+        a1 = 4.0 / h**2 * (x1 - self.x) - 4.0 / h * self.v - self.a
+        self.v = 2.0 / h * (x1 - self.x) - self.v
+        self.x, self.a = x1, a1
+
+
+class MasterTestMassB3(Fmi3Slave):
+    """Mass B: m x'' + k_g x = force (FMI 3.0)."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.mass = 2.0
+        self.ground_stiffness = 200.0
+        self.x0 = 0.0
+        self.v0 = 0.0
+        self.force = 0.0
+        self.dof = NewmarkSdof(2.0, 0.0, 200.0)
+        self.register_variable(Float64("time", causality=Fmi3Causality.independent,
+                                       variability=Fmi3Variability.continuous))
+        self.time = 0.0
+        for name in ("mass", "ground_stiffness", "x0", "v0"):
+            self.register_variable(Float64(name, causality=Fmi3Causality.parameter,
+                                           variability=Fmi3Variability.fixed, start=getattr(self, name),
+                                           setter=lambda v, n=name: setattr(self, n, float(v))))
+        self.register_variable(Float64("force", causality=Fmi3Causality.input, start=0.0,
+                                       setter=lambda v: setattr(self, "force", float(v))))
+        self.register_variable(Float64("x", causality=Fmi3Causality.output, getter=lambda: self.dof.x))
+        self.register_variable(Float64("state", causality=Fmi3Causality.output,
+                                       dimensions=[Dimension(start="2")],
+                                       getter=lambda: [self.dof.x, self.dof.v]))
+
+    def enter_initialization_mode(self):
+        self.dof = NewmarkSdof(self.mass, 0.0, self.ground_stiffness)
+        self.dof.x, self.dof.v = self.x0, self.v0
+
+    def exit_initialization_mode(self):
+        self.dof.start(self.x0, self.v0, self.force)
+
+    def do_step(self, current_time, step_size):
+        self.dof.step(step_size, self.force)
+        self.time = current_time + step_size
+        return True
+
+    def _get_fmu_state(self):
+        return (self.dof.x, self.dof.v, self.dof.a, self.force, self.time)
+
+    def _set_fmu_state(self, state):
+        self.dof.x, self.dof.v, self.dof.a, self.force, self.time = state
+
+    @staticmethod
+    def _fmu_state_to_bytes(state):
+        return pickle.dumps(state)
+
+    @staticmethod
+    def _fmu_state_from_bytes(data):
+        return pickle.loads(data)
