@@ -1,0 +1,98 @@
+"""Newmark average-acceleration (β = 1/4, γ = 1/2) time stepping of M ü + C u̇ + K u = p.
+
+The effective matrix K + 4/h² M + 2/h C is Cholesky-factorised in band storage once per step size
+and reused for every step and every coupling iteration, whatever the loads do; only a change of h
+factorises again (a few recent step sizes stay cached). Cost per step is O(n).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from .beam import BandedMatrix
+
+_pbtrf, _pbtrs = scipy.linalg.lapack.get_lapack_funcs(("pbtrf", "pbtrs"), dtype=np.float64)
+
+CACHED_STEP_SIZES = 4
+
+
+class BandedCholesky:
+    """Factor of a symmetric positive definite band matrix, solved by LAPACK dpbtrs."""
+
+    def __init__(self, matrix: BandedMatrix):
+        factor, info = _pbtrf(matrix.ab, lower=0)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"matrix is not positive definite (dpbtrf info {info})")
+        self._factor = factor
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        x, info = _pbtrs(self._factor, b, lower=0)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"dpbtrs failed (info {info})")
+        return x
+
+
+class NewmarkAverageAcceleration:
+    """One-step integrator; the state (u, v, a) is owned by the caller and updated in place."""
+
+    def __init__(self, mass: BandedMatrix, stiffness: BandedMatrix, alpha: float = 0.0, beta: float = 0.0):
+        """Rayleigh damping C = alpha·M + beta·K (both 0: undamped)."""
+        self.mass, self.stiffness = mass, stiffness
+        self.alpha, self.beta = float(alpha), float(beta)
+        self.damped = self.alpha != 0.0 or self.beta != 0.0
+        self._factors: dict[float, BandedCholesky] = {}
+        self.factorizations = 0  # counts effective-matrix factorisations (never per load change)
+        self._stiffness_factor: BandedCholesky | None = None
+        self._mass_factor: BandedCholesky | None = None
+
+    def effective_factor(self, h: float) -> BandedCholesky:
+        factor = self._factors.get(h)
+        if factor is None:
+            if not h > 0:
+                raise ValueError(f"step size must be positive, got {h}")
+            # K + 4/h² M + 2/h (αM + βK)
+            a_m = 4.0 / h**2 + 2.0 * self.alpha / h
+            a_k = 1.0 + 2.0 * self.beta / h
+            factor = BandedCholesky(self.stiffness.combine(self.mass, a_k, a_m))
+            if len(self._factors) >= CACHED_STEP_SIZES:
+                self._factors.pop(next(iter(self._factors)))
+            self._factors[h] = factor
+            self.factorizations += 1
+        return factor
+
+    def static(self, load: np.ndarray) -> np.ndarray:
+        """u with K u = load."""
+        if self._stiffness_factor is None:
+            self._stiffness_factor = BandedCholesky(self.stiffness)
+        return self._stiffness_factor.solve(load)
+
+    def acceleration(self, u: np.ndarray, v: np.ndarray, load: np.ndarray) -> np.ndarray:
+        """ü from the equation of motion at one instant: M ü = p − C u̇ − K u."""
+        if self._mass_factor is None:
+            self._mass_factor = BandedCholesky(self.mass)
+        return self._mass_factor.solve(load - self.damping_force(v) - self.stiffness.matvec(u))
+
+    def damping_force(self, v: np.ndarray) -> np.ndarray:
+        if not self.damped:
+            return np.zeros_like(v)
+        return self.alpha * self.mass.matvec(v) + self.beta * self.stiffness.matvec(v)
+
+    def step(self, u: np.ndarray, v: np.ndarray, a: np.ndarray, load: np.ndarray, h: float) -> None:
+        """Advance (u, v, a) from t to t + h in place; `load` is p(t + h)."""
+        factor = self.effective_factor(h)
+        c0, c1 = 4.0 / h**2, 4.0 / h
+        inertia = c0 * u + c1 * v + a
+        rhs = load.copy()
+        if self.damped:
+            # C (2/h u + v) = α M (2/h u + v) + β K (2/h u + v)
+            damping_arg = (2.0 / h) * u + v
+            rhs += self.mass.matvec(inertia + self.alpha * damping_arg)
+            rhs += self.stiffness.matvec(self.beta * damping_arg)
+        else:
+            rhs += self.mass.matvec(inertia)
+        u_new = factor.solve(rhs)
+        a_new = c0 * (u_new - u) - c1 * v - a
+        v += 0.5 * h * (a + a_new)
+        u[:] = u_new
+        a[:] = a_new

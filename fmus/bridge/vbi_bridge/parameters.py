@@ -1,0 +1,80 @@
+"""The bridge FMU's parameters (names, defaults, units as in docs/interface.md) and the model they build."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+
+from .beam import Beam
+from .bridge import INITIAL_STATES, BridgeModel
+from .mesh import read_mesh, uniform_mesh
+from .track import Track, ballast_compliance, irregularity
+
+MAX_SPANS = 5
+MAX_CONTACTS = 128
+
+# Yang & Wu (2001), the paper's section 4 beam: E = 2.87 GPa, I = 2.9 m⁴, m = 2303 kg/m, L = 25 m
+PAPER_EI = 2.87e9 * 2.9
+PAPER_MASS = 2303.0
+
+
+def _par(default, unit: str = "", description: str = ""):
+    return field(default=default, metadata={"unit": unit, "description": description})
+
+
+@dataclass(frozen=True)
+class BridgeParameters:
+    """Everything that defines a bridge model; tuple fields are FMU arrays `name[i]`."""
+
+    n_spans: int = _par(1, "", "number of spans, 1…5")
+    span_length: tuple[float, ...] = _par((25.0,) * MAX_SPANS, "m", "length of span s")
+    EI: tuple[float, ...] = _par((PAPER_EI,) * MAX_SPANS, "N.m2", "bending stiffness of span s")
+    mass_per_length: tuple[float, ...] = _par((PAPER_MASS,) * MAX_SPANS, "kg/m", "mass per length of span s")
+    n_elements: int = _par(20, "", "total elements, shared over spans by length, even per span")
+    mesh_file: str = _par("", "", "optional CSV of node x-coordinates (contains every support); overrides n_elements")
+    damping_ratio: tuple[float, ...] = _par((0.0, 0.0), "", "Rayleigh damping ratios of two modes (both 0: undamped)")
+    damping_mode: tuple[int, ...] = _par((1, 2), "", "mode numbers (1-based) of the damping ratios")
+    initial_state: str = _par("rest", "", '"rest" (undeformed, at rest) or "static" (equilibrium under the initial forces)')
+    approach_length: float = _par(50.0, "m", "track before the bridge (laying random profiles)")
+    exit_length: float = _par(50.0, "m", "track after the bridge (laying random profiles)")
+    irregularity: str = _par("none", "", '"none", "harmonic", "table" or "iso8608"')
+    irregularity_amplitude: float = _par(0.005, "m", "a of r = a (1 - cos 2 pi x / l1)")
+    irregularity_wavelength: float = _par(1.0, "m", "l1 of the harmonic irregularity")
+    irregularity_file: str = _par("", "", "CSV x,r (m, m) of the tabulated irregularity")
+    iso8608_class: str = _par("A", "", "ISO 8608 class A…H")
+    iso8608_seed: int = _par(0, "", "random seed of the ISO 8608 profile")
+    iso8608_wavelength_min: float = _par(0.5, "m", "shortest wavelength of the random profile")
+    iso8608_wavelength_max: float = _par(50.0, "m", "longest wavelength of the random profile")
+    ballast: str = _par("rigid", "", '"rigid" (k_b infinite), "constant" or "table"')
+    ballast_stiffness: float = _par(124.05e6, "N/m", 'k_b for ballast = "constant"')
+    ballast_file: str = _par("", "", "CSV x,kb (m, N/m) of the tabulated ballast stiffness")
+    n_contacts: int = _par(MAX_CONTACTS, "", "contacts used (at most 128)")
+
+    def check(self) -> None:
+        """Raise ValueError naming the first parameter out of range."""
+        if not 1 <= self.n_spans <= MAX_SPANS:
+            raise ValueError(f"n_spans must be 1…{MAX_SPANS}, got {self.n_spans}")
+        if not 0 <= self.n_contacts <= MAX_CONTACTS:
+            raise ValueError(f"n_contacts must be 0…{MAX_CONTACTS}, got {self.n_contacts}")
+        if self.initial_state not in INITIAL_STATES:
+            raise ValueError(f"initial_state must be one of {INITIAL_STATES}, got {self.initial_state!r}")
+        if self.approach_length < 0 or self.exit_length < 0:
+            raise ValueError("approach_length and exit_length must not be negative")
+
+    def build(self) -> BridgeModel:
+        """The model these parameters describe (mesh, beam, damping, track)."""
+        self.check()
+        n = self.n_spans
+        spans = self.span_length[:n]
+        mesh = read_mesh(self.mesh_file, spans) if self.mesh_file else uniform_mesh(spans, self.n_elements)
+        beam = Beam(mesh, self.EI[:n], self.mass_per_length[:n])
+        profile = irregularity(
+            self.irregularity, amplitude=self.irregularity_amplitude, wavelength=self.irregularity_wavelength,
+            file=self.irregularity_file, road_class=self.iso8608_class, seed=self.iso8608_seed,
+            wavelength_min=self.iso8608_wavelength_min, wavelength_max=self.iso8608_wavelength_max,
+            start=-self.approach_length, end=mesh.length + self.exit_length,
+        )
+        compliance = ballast_compliance(self.ballast, stiffness=self.ballast_stiffness, file=self.ballast_file)
+        return BridgeModel(beam, Track(profile, compliance), self.damping_ratio, self.damping_mode)
+
+
+PARAMETER_FIELDS = fields(BridgeParameters)
