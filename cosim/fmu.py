@@ -14,6 +14,7 @@ import re
 import shutil
 import time
 import zipfile
+from time import perf_counter
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 from xml.etree import ElementTree
@@ -89,6 +90,7 @@ class FmuInstance:
         self.path = Path(path)
         self.model_description = model_description
         self.fmi_version = fmi_version
+        self._fmi2 = fmi_version == "2.0"
         self.stats = CallStats()
         self.log = collections.deque(maxlen=LOG_LINES)
         self._slave = slave
@@ -240,12 +242,12 @@ class FmuInstance:
 
     def do_step(self, t: float, h: float, rollback: bool) -> None:
         """doStep(t, h); `rollback` = the master may restore an earlier state afterwards."""
-        start = time.perf_counter()
-        if self.fmi_version == "2.0":
+        start = perf_counter()
+        if self._fmi2:
             status = self._raw_do_step(self._component, t, h, 0 if rollback else 1)
         else:
             status = self._raw_do_step(self._component, t, h, 0 if rollback else 1, *self._step_refs)
-        self.stats.add("do_step", time.perf_counter() - start)
+        self.stats.add("do_step", perf_counter() - start)
         if status > 1:
             self._worst_status = max(self._worst_status, status)
             raise FmuError(
@@ -379,6 +381,14 @@ class VariableGroup:
         self._transfer("get", self.instance._raw_get)
         return self._view.copy() if self._identity else self._view[self._index]
 
+    def read_into(self, out: np.ndarray) -> None:
+        """Current values, in the order of `names`, written into `out` (no new array)."""
+        self._transfer("get", self.instance._raw_get)
+        if self._identity:
+            out[:] = self._view
+        else:
+            np.take(self._view, self._index, out=out)
+
     def set(self, values: np.ndarray) -> None:
         """Write `values` (in the order of `names`)."""
         if self._identity:
@@ -391,12 +401,12 @@ class VariableGroup:
 
     def _transfer(self, kind: str, function) -> None:
         inst = self.instance
-        start = time.perf_counter()
-        if inst.fmi_version == "2.0":
+        start = perf_counter()
+        if inst._fmi2:
             status = function(inst._component, self._vr, self._n_vr, self._buffer)
         else:
             status = function(inst._component, self._vr, self._n_vr, self._buffer, self._n_values)
-        inst.stats.add(kind, time.perf_counter() - start)
+        inst.stats.add(kind, perf_counter() - start)
         if status > 1:
             inst._worst_status = max(inst._worst_status, status)
             raise FmuError(

@@ -11,19 +11,17 @@ CALL_KINDS = ("do_step", "get", "set", "get_state", "set_state", "free_state", "
 class CallStats:
     """Number of calls and seconds spent in each kind of FMI call of one FMU instance."""
 
-    __slots__ = ("calls", "seconds")
+    __slots__ = ("calls", "seconds", "total_seconds")
 
     def __init__(self) -> None:
         self.calls = dict.fromkeys(CALL_KINDS, 0)
         self.seconds = dict.fromkeys(CALL_KINDS, 0.0)
+        self.total_seconds = 0.0  # sum of `seconds`, kept running (read twice per step by the master)
 
     def add(self, kind: str, seconds: float) -> None:
         self.calls[kind] += 1
         self.seconds[kind] += seconds
-
-    @property
-    def total_seconds(self) -> float:
-        return sum(self.seconds.values())
+        self.total_seconds += seconds
 
     def as_dict(self) -> dict:
         return {"calls": dict(self.calls), "seconds": dict(self.seconds)}

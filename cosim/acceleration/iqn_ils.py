@@ -56,13 +56,13 @@ class IQNILS(Acceleration):
         if not v_cols:
             return x + self.initial_relaxation * residual
         weights = self.scaling.weights
-        v = np.column_stack(v_cols) * weights[:, None]
+        v = np.array(v_cols).T * weights[:, None]  # (m × columns); np.array beats column_stack here
         qr = qr_filter(v, self.filter_threshold)
         self.last_qr = qr
         if qr.kept.size == 0:
             return x + self.initial_relaxation * residual
         alpha = qr.solve(-weights * residual)
-        w = np.column_stack([w_cols[j] for j in qr.kept])
+        w = np.array([w_cols[j] for j in qr.kept]).T
         return x_tilde + w @ alpha
 
     def step_converged(self) -> None:

@@ -31,22 +31,21 @@ log = logging.getLogger("cosim.master")
 
 
 class CompatibilityPairs:
-    """Eq. 21 pairs resolved to positions in the instances' output groups, grouped by instance pair."""
+    """Eq. 21 pairs resolved to positions in the vector of all instances' outputs (graph.output_offsets)."""
 
     def __init__(self, graph: CouplingGraph, pairs: Sequence[tuple[str, str, str, str]], norm: CompatibilityNorm):
         self.norm = norm
-        blocks: dict[tuple[str, str], tuple[list[int], list[int]]] = {}
-        for a, var_a, b, var_b in pairs:
-            pos_a, pos_b = blocks.setdefault((a, b), ([], []))
-            pos_a.append(graph.output_position(a, var_a))
-            pos_b.append(graph.output_position(b, var_b))
-        self.blocks = [(a, np.asarray(pa, dtype=np.intp), b, np.asarray(pb, dtype=np.intp))
-                       for (a, b), (pa, pb) in blocks.items()]
+        offsets = graph.output_offsets
+        self.first = np.asarray([offsets[a] + graph.output_position(a, var_a) for a, var_a, _, _ in pairs],
+                                dtype=np.intp)
+        self.second = np.asarray([offsets[b] + graph.output_position(b, var_b) for _, _, b, var_b in pairs],
+                                 dtype=np.intp)
 
-    def measure(self, outputs: dict[str, np.ndarray]) -> float:
-        if not self.blocks:
+    def measure(self, read: np.ndarray) -> float:
+        """Norm over all pairs of the output vector `read` (NaN without pairs)."""
+        if not self.first.size:
             return math.nan
-        return max(self.norm.norm(outputs[a][pa], outputs[b][pb]) for a, pa, b, pb in self.blocks)
+        return self.norm.norm(read[self.first], read[self.second])
 
 
 class CouplingScheme(ABC):
@@ -84,8 +83,17 @@ class CouplingScheme(ABC):
         self.residual_norm = ResidualNorm(quantities, tolerances, default_tolerance)
         self.acceleration.setup(quantities)
         self.values = np.zeros(graph.size)
-        self.outputs: dict[str, np.ndarray] = {name: np.empty(0) for name in self.order}
-        self._empty = np.empty(0)
+        self.read = np.zeros(graph.output_size)  # every instance's outputs of the last sweep, side by side
+        self._reads = []
+        for name, inst in zip(self.order, self.instances):
+            group = graph.ports[name].outputs
+            start = graph.output_offsets[name]
+            self._reads.append((name, inst, group, self.read[start:start + (len(group) if group else 0)]))
+
+    @property
+    def outputs(self) -> dict[str, np.ndarray]:
+        """Each instance's outputs of the last sweep (views into `read`)."""
+        return {name: view for name, _, _, view in self._reads}
 
     @abstractmethod
     def _iterated_connections(self) -> np.ndarray:
@@ -99,30 +107,29 @@ class CouplingScheme(ABC):
         c[self.iterated] = x
         inputs = c if self.reads_latest else c.copy()
         graph = self.graph
-        for name, inst in zip(self.order, self.instances):
+        iterative = self.iterative
+        for name, inst, group, out in self._reads:
             graph.set_inputs(name, inputs, signals)
             if advance:
-                inst.do_step(t, h, self.iterative)
-            group = graph.ports[name].outputs
-            out = group.get() if group is not None else self._empty
-            self.outputs[name] = out
-            graph.map_outputs(name, out, c)
+                inst.do_step(t, h, iterative)
+            if group is not None:
+                group.read_into(out)
+                graph.map_outputs(name, out, c)
         return c
 
     def read_outputs(self) -> np.ndarray:
         """Read every instance's outputs (no inputs set) into the connection values."""
-        for name in self.order:
-            group = self.graph.ports[name].outputs
-            out = group.get() if group is not None else self._empty
-            self.outputs[name] = out
-            self.graph.map_outputs(name, out, self.values)
+        for name, _, group, out in self._reads:
+            if group is not None:
+                group.read_into(out)
+                self.graph.map_outputs(name, out, self.values)
         return self.values.copy()
 
     def _measure(self, x: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, float, float, bool]:
         g = c[self.iterated]
         r = g - x
         residual = self.residual_norm(r, g)
-        compat = self.compatibility.measure(self.outputs)
+        compat = self.compatibility.measure(self.read)
         ok = residual <= 1.0 and self.compatibility.norm.satisfied(compat)
         return r, residual, compat, ok
 

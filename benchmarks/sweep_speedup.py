@@ -1,0 +1,107 @@
+"""Speed-up of a sweep on a 2-worker local Dask cluster over a 1-worker one (16 cases).
+
+    python benchmarks/sweep_speedup.py [--cases 16] [--end-time 1.0]
+
+Each case is one co-simulation of a two-axle vehicle (speed varied) over a 20 m span, 2000 steps
+of 0.5 ms by default (about 1.5 s of work). The clusters are started and their workers warmed up
+(imports, FMU extraction) before the clock starts; the time is that of `run_sweep`, from the first
+submitted case to the table on disk. Ideal on two free cores: 2.0. The machine may be shared, so
+the per-case wall time of both runs is printed too: if it grows with two workers, the cores were
+busy with something else.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+BASE = """
+schema_version = 1
+[simulation]
+dt = 5.0e-4
+end_time = {end_time}
+[bridge.parameters]
+span_length = [20.0]
+EI = [7.025e10]
+mass_per_length = [1.0e4]
+n_elements = 20
+[track.irregularity]
+kind = "harmonic"
+amplitude = 0.002
+wavelength = 2.0
+[[vehicle]]
+name = "car"
+front_axle_start = -16.0
+speed = 30.0
+axle_offsets = [7.74, -7.74]
+[vehicle.parameters]
+body_mass = 53444.0
+body_pitch_inertia = 3.2017e6
+suspension_stiffness = 1.2125e7
+suspension_damping = 5.0e4
+"""
+
+SWEEP = """
+[sweep]
+base = "base.toml"
+[grid]
+"vehicle.0.speed" = {{ start = 20.0, stop = 50.0, num = {cases} }}
+"""
+
+
+def warm_up() -> str:
+    """Import everything a case needs and extract the FMUs once in this worker."""
+    import cosim.run  # noqa: F401
+    import cosim.sweep.case  # noqa: F401
+    from cosim.build import build_fmu
+    from cosim.fmu import extracted_dir
+
+    for kind in ("bridge", "vehicle"):
+        extracted_dir(build_fmu(kind))
+    return str(os.getpid())
+
+
+def timed_sweep(plan, folder: Path, workers: int) -> tuple[float, list[float]]:
+    from distributed import Client
+
+    from cosim.sweep.runner import local_cluster, run_sweep
+
+    with local_cluster(workers) as cluster, Client(cluster) as client:
+        client.run(warm_up)
+        start = time.perf_counter()
+        outcome = run_sweep(plan, folder, client=client, plots=False)
+        wall = time.perf_counter() - start
+    bad = [r for r in outcome.records if r["status"] != "ok"]
+    if bad:
+        raise SystemExit(f"{len(bad)} case(s) failed: {bad[0]['error']}")
+    return wall, [r["wall_time_s"] for r in outcome.records]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cases", type=int, default=16)
+    parser.add_argument("--end-time", type=float, default=1.0)
+    args = parser.parse_args()
+
+    from cosim.sweep.spec import load_sweep
+
+    with tempfile.TemporaryDirectory(prefix="sweep-speedup-") as tmp:
+        root = Path(tmp)
+        (root / "base.toml").write_text(textwrap.dedent(BASE.format(end_time=args.end_time)))
+        (root / "sweep.toml").write_text(textwrap.dedent(SWEEP.format(cases=args.cases)))
+        plan = load_sweep(root / "sweep.toml")
+        one, per_case_one = timed_sweep(plan, root / "one", 1)
+        two, per_case_two = timed_sweep(plan, root / "two", 2)
+    print(f"{len(plan.cases)} cases, {os.cpu_count()} CPUs")
+    print(f"1 worker : {one:7.2f} s  (per case median {statistics.median(per_case_one):.3f} s)")
+    print(f"2 workers: {two:7.2f} s  (per case median {statistics.median(per_case_two):.3f} s)")
+    print(f"speed-up : {one / two:.2f}x (ideal 2.00x; target >= 1.8x)")
+
+
+if __name__ == "__main__":
+    main()

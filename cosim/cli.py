@@ -1,0 +1,240 @@
+"""The `cosim` command: run, check, info, build. Imports are lazy so `cosim --help` stays fast.
+
+User errors (`CosimError`) print one message and exit with status 2, without a traceback.
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+
+import click
+
+EXIT_USER_ERROR = 2
+EXIT_INTERRUPTED = 130
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="vbi-cosim", prog_name="cosim")
+def cosim() -> None:
+    """Vehicle-bridge interaction by iterative FMI co-simulation."""
+
+
+@cosim.command()
+@click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("-o", "--output", "output_dir", type=click.Path(file_okay=False, path_type=Path),
+              help="Output folder (default: the scenario's [output] folder, else results/<name>).")
+@click.option("--case", help="Run only this [[case]] of the scenario.")
+@click.option("--no-progress", is_flag=True, help="Do not show the progress bar.")
+@click.option("--no-plots", is_flag=True, help="Do not write PNG plots.")
+def run(scenario: Path, output_dir: Path | None, case: str | None, no_progress: bool, no_plots: bool) -> None:
+    """Run SCENARIO (a TOML file) and write results, summary and plots."""
+    from cosim.run import output_folder, run as run_scenario
+    from cosim.scenario.loader import load_scenario
+
+    doc = load_scenario(scenario)
+    folder = output_folder(doc, scenario, output_dir)
+    try:
+        outcome = run_scenario(scenario, output_dir=folder, progress=not no_progress, case=case,
+                               plots=False if no_plots else None)
+    except BaseException as exc:
+        if folder is not None and folder.exists():
+            exc.add_note(f"partial results (every step computed so far) are in {folder}")
+        raise
+    results = [outcome] if hasattr(outcome, "series") else list(outcome.values())
+    _print_summary(results)
+    click.echo(f"results written to {folder}")
+
+
+@cosim.command()
+@click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
+def check(scenario: Path) -> None:
+    """Validate SCENARIO, load its FMUs and resolve every mapping, without running."""
+    from cosim.scenario.loader import load_scenario
+    from cosim.scenario.system import plan_system
+
+    from cosim.master import CouplingOptions, Master
+
+    doc = load_scenario(scenario)
+    for case in doc.cases:
+        plan = plan_system(case, doc.source)
+        instances = plan.instantiate()
+        try:   # building the master checks connections, causalities and that iterated FMUs can roll back
+            Master(instances=instances, connections=plan.connections, signals=plan.signals,
+                   options=CouplingOptions(**plan.coupling_options()))
+        finally:
+            for inst in instances:
+                inst.terminate()
+        s = plan.scenario
+        label = f"case {case.name}: " if case.name else ""
+        axles = sum(len(v) for v in plan.slots.values())
+        click.echo(f"{label}{len(plan.vehicles)} vehicle(s), {axles} contact(s), {s.n_steps} steps of "
+                   f"{s.simulation.dt:g} s to t = {s.stop_time:.6g} s, {len(plan.connections)} connections")
+        for note in plan.notes:
+            click.echo(f"  note: {note}")
+    click.echo("ok")
+
+
+@cosim.command()
+@click.argument("fmu")
+def info(fmu: str) -> None:
+    """Print the interface of FMU (a file, or builtin:bridge / builtin:vehicle)."""
+    from rich.table import Table
+
+    from cosim.ports import FmuInterface
+
+    path = _fmu_path(fmu)
+    iface = FmuInterface(path, fmu)
+    md = iface.model_description
+    console = _console()
+    cs = md.coSimulation
+    console.print(f"[bold]{md.modelName}[/bold]  FMI {md.fmiVersion}  ({path})")
+    if md.description:
+        console.print(md.description)
+    flags = {
+        "co-simulation": cs is not None,
+        "model exchange": md.modelExchange is not None,
+        "canGetAndSetFMUstate": bool(cs and cs.canGetAndSetFMUstate),
+        "canSerializeFMUstate": bool(cs and cs.canSerializeFMUstate),
+        "canHandleVariableCommunicationStepSize":
+            bool(cs and getattr(cs, "canHandleVariableCommunicationStepSize", False)),
+    }
+    for name, value in flags.items():
+        console.print(f"  {name}: {'yes' if value else 'no'}")
+    if cs is None:
+        console.print("[red]not a co-simulation FMU: the master cannot use it[/red]")
+    elif iface.can_iterate:
+        console.print("[green]can be iterated[/green] (state get/set: the master can roll back and repeat steps)")
+    else:
+        console.print("[yellow]cannot be iterated[/yellow] (no canGetAndSetFMUstate): explicit coupling only")
+    table = Table(show_lines=False)
+    for col in ("variable", "causality", "variability", "type", "unit", "start"):
+        table.add_column(col)
+    for row in _variable_rows(iface):
+        table.add_row(*row)
+    console.print(table)
+
+
+@cosim.command()
+@click.argument("kind", type=click.Choice(["bridge", "vehicle", "all"]), default="all")
+@click.option("--force", is_flag=True, help="Rebuild even if the cached FMU is up to date.")
+def build(kind: str, force: bool) -> None:
+    """Build our FMUs from source (cached by a hash of the sources)."""
+    from cosim.build import build_fmu
+
+    for name in (["bridge", "vehicle"] if kind == "all" else [kind]):
+        click.echo(f"{name}: {build_fmu(name, force=force)}")
+
+
+def _fmu_path(fmu: str) -> Path:
+    from cosim.errors import FmuError
+    from cosim.scenario.schema import BUILTIN_BRIDGE, BUILTIN_VEHICLE
+
+    if fmu in (BUILTIN_BRIDGE, BUILTIN_VEHICLE):
+        from cosim.build import build_fmu
+
+        return build_fmu(fmu.split(":", 1)[1])
+    path = Path(fmu)
+    if not path.is_file():
+        raise FmuError(f"FMU file not found: {fmu} (give a .fmu file, builtin:bridge or builtin:vehicle)")
+    return path
+
+
+def _variable_rows(iface) -> list[tuple[str, ...]]:
+    """One row per variable; FMI 2 scalars `x[0] … x[n]` of one kind collapse into one row."""
+    rows: list[list] = []
+    element = re.compile(r"^(.*)\[(\d+)\]$")
+    for v in iface.model_description.modelVariables:
+        unit = iface.unit(v) or ""
+        dims = getattr(v, "dimensions", None)
+        shape = f"[{iface.array_size(v)}]" if dims else ""
+        kind = (v.causality or "", v.variability or "", v.type, unit)
+        match = element.match(v.name)
+        start = "" if v.start is None else str(v.start)
+        if match and rows and rows[-1][0] == match[1] and rows[-1][1] == kind and rows[-1][3] == int(match[2]) - 1:
+            rows[-1][3] = int(match[2])
+            if rows[-1][2] != start:
+                rows[-1][2] = "(varies)"
+            continue
+        if match:
+            rows.append([match[1], kind, start, int(match[2]), int(match[2])])
+        else:
+            rows.append([v.name + shape, kind, start, None, None])
+    out = []
+    for name, kind, start, last, first in rows:
+        label = name if last is None else (f"{name}[{first}]" if first == last else f"{name}[{first}…{last}]")
+        out.append((label, *kind, start))
+    return out
+
+
+def _print_summary(results) -> None:
+    from rich.table import Table
+
+    several = len(results) > 1
+    table = Table(title="response (max |.| / r.m.s.)")
+    if several:
+        table.add_column("case")
+    table.add_column("quantity")
+    table.add_column("max |.|", justify="right")
+    table.add_column("r.m.s.", justify="right")
+    for r in results:
+        s = r.summary
+        label = r.label or "-"
+        for span in s.get("bridge", {}).get("spans", []):
+            for q, unit in (("midspan_displacement", "m"), ("midspan_acceleration", "m/s²")):
+                if q in span:
+                    row = [f"span {span['span'] + 1} {q.replace('_', ' ')} ({unit})",
+                           f"{span[q]['max_abs']:.4e}", f"{span[q]['rms']:.4e}"]
+                    table.add_row(*([label] if several else []), *row)
+        for name, quantities in s.get("vehicles", {}).items():
+            for q, text in (("body_z", "body displacement (m)"), ("body_zddot", "body acceleration (m/s²)"),
+                            ("body_pitch", "pitch (rad)")):
+                if q in quantities:
+                    row = [f"{name} {text}", f"{quantities[q]['max_abs']:.4e}", f"{quantities[q]['rms']:.4e}"]
+                    table.add_row(*([label] if several else []), *row)
+    conv = Table(title="coupling")
+    for col in (["case"] if several else []) + ["steps", "mean it.", "max it.", "max residual", "unconverged",
+                                                 "wall time (s)"]:
+        conv.add_column(col, justify="right" if col != "case" else "left")
+    for r in results:
+        c = r.summary.get("convergence", {})
+        res = c.get("max_residual")
+        conv.add_row(*([r.label or "-"] if several else []), str(c.get("steps", 0)),
+                     f"{c.get('mean_iterations', 0):.2f}", str(c.get("max_iterations", "-")),
+                     "-" if res is None else f"{res:.3g}",
+                     str(c.get("unconverged_steps", "-")), f"{r.summary.get('wall_time_s', 0):.2f}")
+    console = _console()
+    console.print(table)
+    console.print(conv)
+
+
+def _console():
+    from rich.console import Console
+
+    # piped output (a file, a CI log) gets wide lines rather than rich's 80-column wrapping
+    return Console() if sys.stdout.isatty() else Console(width=160)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point: run the click group, turning user errors into one message and exit status 2."""
+    from cosim.errors import CosimError
+
+    try:
+        cosim.main(args=argv, prog_name="cosim", standalone_mode=False)
+    except click.exceptions.Abort:
+        click.echo("interrupted", err=True)
+        sys.exit(EXIT_INTERRUPTED)
+    except click.ClickException as exc:
+        exc.show()
+        sys.exit(exc.exit_code)
+    except CosimError as exc:
+        click.echo(f"error: {exc}", err=True)
+        for note in getattr(exc, "__notes__", []):
+            click.echo(note, err=True)
+        sys.exit(EXIT_USER_ERROR)
+    except KeyboardInterrupt as exc:
+        click.echo("interrupted", err=True)
+        for note in getattr(exc, "__notes__", []):
+            click.echo(note, err=True)
+        sys.exit(EXIT_INTERRUPTED)

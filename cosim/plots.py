@@ -1,0 +1,73 @@
+"""PNG plots like the paper's Figs. 4–7, with several cases overlaid (matplotlib, Agg backend)."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+BRIDGE_PANELS = (("midspan_displacement", "mid-span displacement (m, up +)"),
+                 ("midspan_acceleration", "mid-span acceleration (m/s²)"))
+VEHICLE_PANELS = (("body_z", "body displacement (m, up +)"),
+                  ("body_pitch", "pitch (rad, nose down +)"),
+                  ("body_zddot", "body acceleration (m/s²)"))
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _figure(results: Sequence, columns: Sequence[tuple[str, str]], title: str, path: Path) -> Path | None:
+    """One column of panels against time; one line per result that has the column."""
+    # a panel whose series is zero in every result (the pitch of a one-axle vehicle) is left out
+    panels = [(col, label) for col, label in columns
+              if any(col in r and np.any(r[col] != 0.0) for r in results)]
+    if not panels:
+        return None
+    plt = _pyplot()
+    fig, axes = plt.subplots(len(panels), 1, figsize=(7.0, 2.4 * len(panels) + 0.6), sharex=True,
+                             squeeze=False)
+    for ax, (col, label) in zip(axes[:, 0], panels):
+        for r in results:
+            if col in r:
+                ax.plot(r.time, r[col], lw=1.0, label=r.label or r.name or "")
+        ax.set_ylabel(label)
+        ax.grid(True, lw=0.3)
+    axes[-1, 0].set_xlabel("time (s)")
+    if len(results) > 1:
+        axes[0, 0].legend(fontsize=8)
+    fig.suptitle("\n".join(textwrap.wrap(title, 90)), fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def write_plots(results: Sequence, folder: str | Path, title: str = "") -> list[Path]:
+    """Mid-span plots per span (Figs. 4, 6) and body plots per vehicle (Figs. 5, 7); returns the files."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    names = {n for r in results for n in r.series}
+    spans = sorted({int(n.rsplit("[", 1)[1].rstrip("]")) for n in names
+                    if n.startswith("bridge.midspan_") and n.endswith("]")})
+    for s in spans:
+        cols = [(f"bridge.{q}[{s}]", label) for q, label in BRIDGE_PANELS]
+        path = _figure(results, cols, f"{title} — span {s + 1} mid-span".strip(" —"),
+                       folder / f"bridge_midspan_span{s}.png")
+        if path:
+            written.append(path)
+    vehicles = sorted({n.split(".", 1)[0] for n in names if n.split(".", 1)[1] in dict(VEHICLE_PANELS)})
+    for v in vehicles:
+        cols = [(f"{v}.{q}", label) for q, label in VEHICLE_PANELS]
+        path = _figure(results, cols, f"{title} — vehicle {v}".strip(" —"), folder / f"vehicle_{v}.png")
+        if path:
+            written.append(path)
+    return written

@@ -1,0 +1,310 @@
+"""Role mapping: which FMU variable plays which part in the coupling, with unit and sign.
+
+A role (a vehicle's `force`, a bridge's `surface_displacement`, …) is mapped to one FMU variable
+per index (axle, contact slot or span). The mapping is checked against the FMU's model
+description — the variable exists, is Real, has the causality the role needs, and its unit has
+the role's dimension — and turned into a scale and offset that convert the FMU's value to the
+project's convention: `convention = scale · fmu + offset`.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from cosim.errors import ScenarioError
+from cosim.scenario.schema import Port
+
+REAL_TYPES = ("Real", "Float64")
+ELEMENT = re.compile(r"^(?P<base>.+)\[(?P<index>\d+)\]$")
+
+
+# ---------------------------------------------------------------------------------------------
+# units
+
+# unit -> (dimension, factor to SI)
+UNITS: dict[str, tuple[str, float]] = {
+    "m": ("length", 1.0), "mm": ("length", 1e-3), "cm": ("length", 1e-2), "km": ("length", 1e3),
+    "m/s": ("velocity", 1.0), "mm/s": ("velocity", 1e-3), "km/h": ("velocity", 1.0 / 3.6),
+    "m/s2": ("acceleration", 1.0), "mm/s2": ("acceleration", 1e-3), "g": ("acceleration", 9.80665),
+    "N": ("force", 1.0), "kN": ("force", 1e3), "MN": ("force", 1e6),
+    "N.m": ("moment", 1.0), "Nm": ("moment", 1.0), "kN.m": ("moment", 1e3),
+    "rad": ("angle", 1.0), "mrad": ("angle", 1e-3), "deg": ("angle", math.pi / 180.0),
+    "rad/s": ("angular_velocity", 1.0), "deg/s": ("angular_velocity", math.pi / 180.0),
+    "rad/s2": ("angular_acceleration", 1.0), "deg/s2": ("angular_acceleration", math.pi / 180.0),
+}
+SI_UNIT = {"length": "m", "velocity": "m/s", "acceleration": "m/s2", "force": "N", "moment": "N.m",
+           "angle": "rad", "angular_velocity": "rad/s", "angular_acceleration": "rad/s2"}
+
+
+def normalize_unit(unit: str) -> str:
+    """Spelling variants to one form: `m/s^2`, `m/s**2`, `m/s²` -> `m/s2`; `N·m`, `N m` -> `N.m`."""
+    text = unit.strip().replace("**", "").replace("^", "").replace("²", "2").replace("·", ".")
+    return re.sub(r"\s+", ".", text)
+
+
+# ---------------------------------------------------------------------------------------------
+# roles
+
+@dataclass(frozen=True)
+class Role:
+    name: str
+    direction: str        # "input" | "output" of the FMU
+    dimension: str
+    indexed: str | None   # "contact" (axle or contact slot), "span", or None (one scalar)
+    required: bool = False
+
+
+VEHICLE_ROLES = {r.name: r for r in (
+    Role("position", "output", "length", "contact"),
+    Role("force", "output", "force", "contact", required=True),
+    Role("road_displacement", "input", "length", "contact", required=True),
+    Role("road_rate", "input", "velocity", "contact"),
+    Role("wheel_displacement", "output", "length", "contact"),
+    Role("body_z", "output", "length", None),
+    Role("body_zdot", "output", "velocity", None),
+    Role("body_zddot", "output", "acceleration", None),
+    Role("body_pitch", "output", "angle", None),
+    Role("body_pitch_rate", "output", "angular_velocity", None),
+    Role("body_pitch_acc", "output", "angular_acceleration", None),
+)}
+
+BRIDGE_ROLES = {r.name: r for r in (
+    Role("position", "input", "length", "contact", required=True),
+    Role("force", "input", "force", "contact", required=True),
+    Role("surface_displacement", "output", "length", "contact", required=True),
+    Role("surface_rate", "output", "velocity", "contact"),
+    Role("midspan_displacement", "output", "length", "span"),
+    Role("midspan_velocity", "output", "velocity", "span"),
+    Role("midspan_acceleration", "output", "acceleration", "span"),
+    Role("midspan_moment", "output", "moment", "span"),
+)}
+
+# default mappings of our own FMUs (names of docs/interface.md)
+BUILTIN_VEHICLE_PORTS = {
+    "position": "wheel_x[{i}]", "force": "contact_force[{i}]", "road_displacement": "road_w[{i}]",
+    "road_rate": "road_wdot[{i}]", "wheel_displacement": "wheel_z[{i}]",
+    **{name: name for name in ("body_z", "body_zdot", "body_zddot", "body_pitch",
+                               "body_pitch_rate", "body_pitch_acc")},
+}
+BUILTIN_BRIDGE_PORTS = {
+    "position": "contact_x[{i}]", "force": "contact_force[{i}]", "surface_displacement": "contact_w[{i}]",
+    "surface_rate": "contact_wdot[{i}]",
+    **{name: f"{name}[{{i}}]" for name in ("midspan_displacement", "midspan_velocity",
+                                            "midspan_acceleration", "midspan_moment")},
+}
+
+
+# ---------------------------------------------------------------------------------------------
+# model description access
+
+class FmuInterface:
+    """What the model description of one FMU file says, read once, without instantiating it."""
+
+    def __init__(self, path: str | Path, label: str):
+        from fmpy import read_model_description
+
+        self.path = Path(path)
+        self.label = label
+        try:
+            md = read_model_description(str(self.path), validate=False)
+        except Exception as exc:  # FMPy raises bare exceptions on malformed archives
+            raise ScenarioError(f"{label}: cannot read the model description of {self.path}: {exc}") from None
+        self.model_description = md
+        self.fmi_version = "2.0" if md.fmiVersion == "2.0" else md.fmiVersion
+        self.variables = {v.name: v for v in md.modelVariables}
+        self._by_vr = {v.valueReference: v for v in md.modelVariables}
+        self._units = {}
+        for v in md.modelVariables:
+            unit = getattr(v, "unit", None) or getattr(getattr(v, "declaredType", None), "unit", None)
+            if unit:
+                self._units[v.name] = unit
+
+    @property
+    def can_iterate(self) -> bool:
+        cs = self.model_description.coSimulation
+        return bool(cs and cs.canGetAndSetFMUstate)
+
+    def lookup(self, name: str):
+        """(variable, element) for "x" or "x[i]" (FMI 2 scalar, or element i of an FMI 3 array)."""
+        var = self.variables.get(name)
+        if var is not None:
+            return var, None
+        match = ELEMENT.match(name)
+        if match:
+            var = self.variables.get(match["base"])
+            if var is not None and getattr(var, "dimensions", None):
+                index = int(match["index"])
+                return (var, index) if index < self.array_size(var) else None
+        return None
+
+    def has(self, name: str) -> bool:
+        return self.lookup(name) is not None
+
+    def array_size(self, var) -> int:
+        size = 1
+        for dim in var.dimensions:
+            start = dim.start if dim.start is not None else self._by_vr[dim.valueReference].start
+            size *= int(start)
+        return size
+
+    def unit(self, var) -> str | None:
+        return self._units.get(var.name)
+
+
+# ---------------------------------------------------------------------------------------------
+# mapping
+
+@dataclass(frozen=True)
+class RoleMap:
+    """A role resolved to FMU variables (one per index) with the conversion to the convention."""
+
+    key: str                       # scenario key, e.g. "vehicle[0].ports.force"
+    role: Role
+    variables: tuple[str, ...]
+    scale: float
+    offset: float
+    unit: str                      # SI unit of the convention value
+
+    def to_fmu(self) -> tuple[float, float]:
+        """(scale, offset) of `fmu = scale · convention + offset`."""
+        return 1.0 / self.scale, -self.offset / self.scale
+
+
+def expand(template: str, index: int) -> str:
+    """FMU variable of element `index`: `f[{i}]` -> `f[3]`; an array name `f` -> `f[3]`."""
+    return template.replace("{i}", str(index)) if "{i}" in template else f"{template}[{index}]"
+
+
+def _is_scalar(interface: FmuInterface, template: str) -> bool:
+    var = interface.variables.get(template) if "{i}" not in template else None
+    return var is not None and not getattr(var, "dimensions", None)
+
+
+def count_indices(interface: FmuInterface, template: str, limit: int = 100_000) -> int:
+    """Number of consecutive indices 0, 1, … for which the template names a variable."""
+    n = 0
+    while n < limit and interface.has(expand(template, n)):
+        n += 1
+    return n
+
+
+def map_roles(interface: FmuInterface, ports: Any, roles: dict[str, Role], defaults: dict[str, str] | None,
+              key: str, counts: dict[str, int | None], where: str) -> dict[str, RoleMap]:
+    """Resolve every role of one FMU. `counts[indexed]` = indices needed, None = all the FMU has."""
+    mapped: dict[str, RoleMap] = {}
+    for name, role in roles.items():
+        port: Port | None = getattr(ports, name)
+        role_key = f"{key}.ports.{name}"
+        if port is None and defaults and name in defaults:
+            port = Port(variable=defaults[name])
+            explicit = False
+        else:
+            explicit = port is not None
+        if port is None or port.disabled:
+            if role.required:
+                raise ScenarioError(f"{where} {role_key}: required role not mapped; give the FMU variable "
+                                    f"({role.direction}, {SI_UNIT[role.dimension]})")
+            continue
+        if role.indexed is None:
+            if "{i}" in port.variable:
+                raise ScenarioError(f"{where} {role_key}: role {name!r} is a single variable; "
+                                    f"'{{i}}' in {port.variable!r} has no meaning here")
+            names = (port.variable,)
+        elif _is_scalar(interface, port.variable):
+            # a plain scalar (`Fz`) serves a role with a single index (a one-axle vehicle)
+            n = counts.get(role.indexed)
+            if n not in (None, 1):
+                what = "axle" if role.indexed == "contact" and "vehicle" in key else role.indexed
+                raise ScenarioError(f"{where} {role_key}: FMU variable {port.variable!r} is a single scalar, "
+                                    f"but the role needs {n} (one per {what}); name them with '{{i}}', "
+                                    f"e.g. '{port.variable}[{{i}}]'")
+            names = (port.variable,)
+        else:
+            n = counts.get(role.indexed)
+            if n is None:
+                n = count_indices(interface, port.variable)
+                if n == 0 and not explicit:
+                    continue          # a builtin default the FMU does not offer
+            names = tuple(expand(port.variable, i) for i in range(n))
+        mapped[name] = _check(interface, port, role, names, role_key, where)
+    return mapped
+
+
+def _check(interface: FmuInterface, port: Port, role: Role, names: tuple[str, ...], key: str, where: str) -> RoleMap:
+    fmu_units = set()
+    for name in names:
+        found = interface.lookup(name)
+        if found is None:
+            hint = _similar(interface, name)
+            raise ScenarioError(f"{where} {key}: FMU {interface.path.name} has no variable {name!r}{hint}")
+        var, _ = found
+        if var.causality != role.direction:
+            raise ScenarioError(f"{where} {key}: FMU variable {name!r} has causality {var.causality!r}; "
+                                f"role {role.name!r} needs an {role.direction}")
+        if var.type not in REAL_TYPES:
+            raise ScenarioError(f"{where} {key}: FMU variable {name!r} is of type {var.type}; "
+                                f"role {role.name!r} needs a Real (Float64)")
+        unit = interface.unit(var)
+        if unit:
+            fmu_units.add(unit)
+        if unit and port.unit and normalize_unit(unit) != normalize_unit(port.unit):
+            raise ScenarioError(f"{where} {key}.unit: {port.unit!r} declared, but FMU variable {name!r} "
+                                f"has unit {unit!r}")
+    unit = port.unit or (sorted(fmu_units)[0] if fmu_units else None)
+    scale = _scale(port, role, unit, key, names[0], where, declared=port.unit is not None)
+    return RoleMap(key, role, names, scale, port.offset, SI_UNIT[role.dimension])
+
+
+def _scale(port: Port, role: Role, unit: str | None, key: str, variable: str, where: str, declared: bool) -> float:
+    if unit is None:
+        return 1.0 if port.scale is None else port.scale
+    known = UNITS.get(normalize_unit(unit))
+    if known is None:
+        if port.scale is not None or not declared:
+            return 1.0 if port.scale is None else port.scale
+        raise ScenarioError(f"{where} {key}.unit: unit {unit!r} of FMU variable {variable!r} is not one the "
+                            f"checker knows; give 'scale' explicitly (FMU value × scale = value in "
+                            f"{SI_UNIT[role.dimension]})")
+    dimension, factor = known
+    if dimension != role.dimension:
+        raise ScenarioError(f"{where} {key}: incompatible unit {unit!r} of FMU variable {variable!r}: role "
+                            f"{role.name!r} is a {role.dimension.replace('_', ' ')} "
+                            f"({SI_UNIT[role.dimension]})")
+    if port.scale is None:
+        return factor
+    if not math.isclose(abs(port.scale), factor, rel_tol=1e-9):
+        raise ScenarioError(f"{where} {key}.scale: {port.scale} does not convert {unit!r} to "
+                            f"{SI_UNIT[role.dimension]} (expected ±{factor:.10g}) for FMU variable {variable!r}")
+    return port.scale
+
+
+def _similar(interface: FmuInterface, name: str) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(name, list(interface.variables), n=3, cutoff=0.6)
+    return f" (close: {', '.join(close)})" if close else ""
+
+
+def parameter_values(interface: FmuInterface, parameters: dict[str, Any], key: str, where: str) -> dict[str, Any]:
+    """Check third-party FMU parameters by name; expand list values to `name[i]` (FMI 2)."""
+    out: dict[str, Any] = {}
+    for name, value in parameters.items():
+        var = interface.variables.get(name)
+        if isinstance(value, list) and (var is None or not getattr(var, "dimensions", None)):
+            items = {f"{name}[{i}]": v for i, v in enumerate(value)}
+        else:
+            items = {name: value}
+        for full, v in items.items():
+            var = interface.variables.get(full)
+            if var is None:
+                raise ScenarioError(f"{where} {key}.parameters.{name}: FMU {interface.path.name} has no "
+                                    f"parameter {full!r}{_similar(interface, full)}")
+            if var.causality not in ("parameter", "structuralParameter"):
+                raise ScenarioError(f"{where} {key}.parameters.{name}: FMU variable {full!r} has causality "
+                                    f"{var.causality!r}, not a parameter")
+            out[full] = v
+    return out

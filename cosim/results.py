@@ -1,0 +1,277 @@
+"""Results of a run: streamed to CSV as the run goes, kept as arrays, and summarised.
+
+Files (docs/scenario-format.md, "What a run writes"): `results.csv` (FMPy layout: quoted header
+of names, `time` first), `results.units.json` (column -> unit sidecar), `steps.csv` (per-step
+iterations and residuals), `summary.json`. Every CSV row is flushed when written, so a run that
+fails or is interrupted leaves every row it computed on disk.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+
+RESULTS_CSV = "results.csv"
+UNITS_JSON = "results.units.json"
+STEPS_CSV = "steps.csv"
+SUMMARY_JSON = "summary.json"
+RESOLVED_JSON = "scenario.resolved.json"
+NUMBER_FORMAT = "%.16g"   # as FMPy's write_csv: round-trips every double
+STEP_FIELDS = ("step", "time", "iterations", "residual", "compatibility", "rollbacks", "converged")
+
+
+class CsvStream:
+    """A CSV file written row by row, each row flushed to the OS as soon as it is written."""
+
+    def __init__(self, path: Path, names: Sequence[str]):
+        self.path = Path(path)
+        self._file = open(self.path, "w", encoding="utf-8", newline="")
+        self._file.write(",".join(f'"{n}"' for n in names) + "\n")
+        self._file.flush()
+
+    def write(self, values: Iterable[float]) -> None:
+        self._file.write(",".join(NUMBER_FORMAT % v for v in values) + "\n")
+        self._file.flush()
+
+    def close(self) -> None:
+        if not self._file.closed:
+            self._file.close()
+
+
+class Extrema:
+    """Running max |x| and r.m.s. (sqrt of the mean of x² over the samples) of several series."""
+
+    def __init__(self, size: int):
+        self.max_abs = np.zeros(size)
+        self._sum_sq = np.zeros(size)
+        self.count = 0
+
+    def add(self, values: np.ndarray) -> None:
+        np.maximum(self.max_abs, np.abs(values), out=self.max_abs)
+        self._sum_sq += values * values
+        self.count += 1
+
+    @property
+    def rms(self) -> np.ndarray:
+        return np.sqrt(self._sum_sq / self.count) if self.count else np.full_like(self._sum_sq, np.nan)
+
+
+class Recorder:
+    """Reads the result columns after every step, keeps the decimated series and streams them.
+
+    `columns` are `cosim.scenario.system.Column`s; `instances` maps instance names to loaded
+    `FmuInstance`s. Every step feeds the extrema (the summary ignores decimation); every
+    `decimation`-th step and the last one are stored and written.
+    """
+
+    def __init__(self, columns: Sequence[Any], instances: Mapping[str, Any], n_steps: int,
+                 decimation: int = 1, folder: Path | None = None):
+        self.columns = list(columns)
+        self.decimation = decimation
+        self.n_steps = n_steps
+        self._reads = []
+        for name, inst in instances.items():
+            cols = [j for j, c in enumerate(self.columns) if c.instance == name]
+            if not cols:
+                continue
+            variables = list(dict.fromkeys(self.columns[j].variable for j in cols))
+            group = inst.group(variables)
+            where = np.array([variables.index(self.columns[j].variable) for j in cols], dtype=np.intp)
+            self._reads.append((group, np.array(cols, dtype=np.intp), where))
+        self._scale = np.array([c.scale for c in self.columns], dtype=float)
+        self._offset = np.array([c.offset for c in self.columns], dtype=float)
+        self._written = np.array([j for j, c in enumerate(self.columns) if c.write], dtype=np.intp)
+        self.names = [self.columns[j].name for j in self._written]
+        self.units = {"time": "s", **{self.columns[j].name: self.columns[j].unit for j in self._written}}
+        rows = n_steps // decimation + 2
+        self.time = np.empty(rows)
+        self.values = np.empty((rows, len(self._written)))
+        self.rows = 0
+        self.extrema = Extrema(len(self.columns))
+        self._index = {c.name: j for j, c in enumerate(self.columns)}
+        self._current = np.zeros(len(self.columns))
+        self.step_records = {f: np.zeros(n_steps) for f in STEP_FIELDS}
+        self.steps = 0
+        self.folder = Path(folder) if folder else None
+        self._csv = self._steps_csv = None
+        if self.folder:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            (self.folder / UNITS_JSON).write_text(json.dumps(self.units, indent=1) + "\n")
+            self._csv = CsvStream(self.folder / RESULTS_CSV, ["time", *self.names])
+            self._steps_csv = CsvStream(self.folder / STEPS_CSV, STEP_FIELDS)
+
+    def sample(self, step: int, t: float) -> None:
+        """Read every column at the end of step `step` (0 = the initial state at t0)."""
+        current = self._current
+        for group, cols, where in self._reads:
+            current[cols] = group.get()[where]
+        current *= self._scale
+        current += self._offset
+        self.extrema.add(current)
+        if step % self.decimation == 0 or step == self.n_steps:
+            row = current[self._written]
+            self.time[self.rows] = t
+            self.values[self.rows] = row
+            self.rows += 1
+            if self._csv:
+                self._csv.write([t, *row])
+
+    def log_step(self, stats: Any) -> None:
+        """Record one accepted step's convergence figures (a master `StepStats`)."""
+        record = [stats.step, stats.time, stats.iterations, stats.residual, stats.compatibility,
+                  stats.rollbacks, float(bool(stats.converged))]
+        if self.steps < self.n_steps:
+            for f, v in zip(STEP_FIELDS, record):
+                self.step_records[f][self.steps] = v
+        self.steps += 1
+        if self._steps_csv:
+            self._steps_csv.write(record)
+
+    def extremum(self, name: str) -> dict[str, float]:
+        j = self._index[name]
+        return {"max_abs": float(self.extrema.max_abs[j]), "rms": float(self.extrema.rms[j])}
+
+    def close(self) -> None:
+        for stream in (self._csv, self._steps_csv):
+            if stream:
+                stream.close()
+
+    def series(self) -> dict[str, np.ndarray]:
+        return {n: self.values[: self.rows, k].copy() for k, n in enumerate(self.names)}
+
+    def stats(self) -> dict[str, np.ndarray]:
+        out = {f: v[: self.steps].copy() for f, v in self.step_records.items()}
+        for f in ("step", "iterations", "rollbacks"):
+            out[f] = out[f].astype(int)
+        out["converged"] = out["converged"].astype(bool)
+        return out
+
+
+class Results:
+    """The outcome of one run (one case): arrays in memory, the summary, and where files went."""
+
+    def __init__(self, time: np.ndarray, series: dict[str, np.ndarray], units: dict[str, str],
+                 stats: dict[str, np.ndarray], summary: dict[str, Any], output_dir: Path | None,
+                 name: str | None = None, label: str = ""):
+        self.time = time
+        self.series = series
+        self.units = units
+        self.stats = stats
+        self.summary = summary
+        self.output_dir = output_dir
+        self.name = name
+        self.label = label or (name or "")
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name == "time":
+            return self.time
+        try:
+            return self.series[name]
+        except KeyError:
+            raise KeyError(f"no result column {name!r}; columns: {', '.join(self.series)}") from None
+
+    def __contains__(self, name: object) -> bool:
+        return name == "time" or name in self.series
+
+    def keys(self) -> list[str]:
+        return ["time", *self.series]
+
+    @property
+    def completed(self) -> bool:
+        return self.summary.get("status") == "completed"
+
+    @classmethod
+    def load(cls, folder: str | Path) -> "Results":
+        """Read back a run's folder (results.csv, units, steps.csv, summary.json)."""
+        folder = Path(folder)
+        names, rows = _read_csv(folder / RESULTS_CSV)
+        data = np.array(rows, dtype=float).reshape(-1, len(names))
+        units = json.loads((folder / UNITS_JSON).read_text()) if (folder / UNITS_JSON).exists() else {}
+        step_names, step_rows = _read_csv(folder / STEPS_CSV)
+        steps = np.array(step_rows, dtype=float).reshape(-1, len(step_names))
+        stats = {n: steps[:, k] for k, n in enumerate(step_names)}
+        summary = json.loads((folder / SUMMARY_JSON).read_text()) if (folder / SUMMARY_JSON).exists() else {}
+        series = {n: data[:, k] for k, n in enumerate(names) if n != "time"}
+        return cls(data[:, names.index("time")], series, units, stats, summary, folder,
+                   summary.get("case"), summary.get("label", ""))
+
+    def __repr__(self) -> str:
+        where = f", {self.output_dir}" if self.output_dir else ""
+        return f"Results({self.label!r}, {len(self.time)} rows, {len(self.series)} columns{where})"
+
+
+class Comparison(dict):
+    """Results of a scenario with several `[[case]]`s, by case name (in the order of the file)."""
+
+    def __init__(self, results: Sequence[Results], output_dir: Path | None):
+        super().__init__((r.name, r) for r in results)
+        self.output_dir = output_dir
+
+    @property
+    def summary(self) -> dict[str, Any]:
+        return {name: r.summary for name, r in self.items()}
+
+
+def _read_csv(path: Path) -> tuple[list[str], list[list[float]]]:
+    with open(path, encoding="utf-8", newline="") as f:
+        reader = csv.reader(f)
+        names = next(reader)
+        rows = [[float(x) for x in row] for row in reader if row]
+    return names, rows
+
+
+def json_safe(value: Any) -> Any:
+    """Plain JSON: numpy scalars to Python, NaN/inf to null (JSON has neither)."""
+    if isinstance(value, dict):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return json_safe(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        value = float(value)
+        return value if math.isfinite(value) else None
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.bool_,)):
+        return bool(value)
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def write_json(path: Path, data: Any) -> None:
+    Path(path).write_text(json.dumps(json_safe(data), indent=2) + "\n", encoding="utf-8")
+
+
+def response_summary(recorder: Recorder, channels: Mapping[str, Any]) -> dict[str, Any]:
+    """Max |.| and r.m.s. per span and per vehicle (the quantities of the paper's Tables 1–4)."""
+    spans = [{"span": s, **{q: recorder.extremum(col) for q, col in span.items()}}
+             for s, span in enumerate(channels["spans"])]
+    vehicles = {name: {q: recorder.extremum(col) for q, col in quantities.items()}
+                for name, quantities in channels["vehicles"].items()}
+    return {"bridge": {"spans": spans}, "vehicles": vehicles}
+
+
+def convergence_summary(stats: Mapping[str, np.ndarray]) -> dict[str, Any]:
+    """Iterations and residuals over the accepted steps."""
+    iterations = stats["iterations"]
+    if iterations.size == 0:
+        return {"steps": 0}
+    compat = stats["compatibility"]
+    finite = compat[np.isfinite(compat)]
+    return {
+        "steps": int(iterations.size),
+        "mean_iterations": float(iterations.mean()),
+        "max_iterations": int(iterations.max()),
+        "max_residual": float(np.nanmax(stats["residual"])) if np.isfinite(stats["residual"]).any() else None,
+        "final_residual": float(stats["residual"][-1]),
+        "max_compatibility": float(finite.max()) if finite.size else None,
+        "unconverged_steps": int((~stats["converged"].astype(bool)).sum()),
+        "rollbacks": int(stats["rollbacks"].sum()),
+    }

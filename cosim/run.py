@@ -1,0 +1,147 @@
+"""`cosim.run`: load a scenario, run each case through the master, record, summarise, plot.
+
+Only the standard library is imported at module level: `cosim/__init__.py` imports `run` from
+here eagerly (so the name `cosim.run` is always the function, never this module) and `import
+cosim` must stay fast.
+"""
+
+from __future__ import annotations
+
+import time
+from contextlib import nullcontext
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable
+
+if TYPE_CHECKING:
+    from cosim.results import Comparison, Results
+    from cosim.scenario.loader import ScenarioCase, ScenarioDocument
+
+
+DEFAULT_RESULTS = Path("results")
+
+
+def run(scenario: str | Path | dict, output_dir: str | Path | None = None, progress: bool = False,
+        case: str | None = None, plots: bool | None = None) -> Results | Comparison:
+    """Run a scenario file (or dict) and return its results.
+
+    Without `[[case]]`s (or with `case=` naming one) this returns a `Results`; with several cases
+    a `Comparison` (a dict of `Results` by case name). Files go to `output_dir`, else the
+    scenario's `[output] folder`, else `results/<file stem>` in the current folder; a dict
+    scenario without either is kept in memory only. `plots` overrides `[output] plots`.
+    """
+    from cosim.results import SUMMARY_JSON, Comparison, write_json
+    from cosim.scenario.loader import load_scenario
+    doc = load_scenario(scenario)
+    folder = output_folder(doc, scenario, output_dir)
+    cases = [doc.case(case)] if case else list(doc.cases)
+    with _progress(progress) as bar:
+        results = []
+        for c in cases:
+            sub = folder / c.name if (folder is not None and doc.has_cases) else folder
+            results.append(run_case(doc, c, sub, bar))
+    want_plots = cases[0].scenario.output.plots if plots is None else plots
+    if want_plots and folder is not None:
+        from cosim.plots import write_plots
+
+        write_plots(results, folder, doc.title)
+    if len(results) == 1 and (case or not doc.has_cases):
+        return results[0]
+    comparison = Comparison(results, folder)
+    if folder is not None:
+        write_json(folder / SUMMARY_JSON, {"scenario": doc.source, "title": doc.title, "cases": comparison.summary})
+    return comparison
+
+
+def output_folder(doc: ScenarioDocument, scenario: Any, output_dir: str | Path | None) -> Path | None:
+    if output_dir is not None:
+        return Path(output_dir)
+    configured = doc.cases[0].scenario.output.folder
+    if configured:
+        return Path(configured)
+    if isinstance(scenario, dict):
+        return None
+    return DEFAULT_RESULTS / Path(scenario).stem
+
+
+def run_case(doc: ScenarioDocument, case: ScenarioCase, folder: Path | None,
+             bar: Any = None) -> Results:
+    """Run one case; on failure the streamed files and a `failed` summary stay, and the error is raised."""
+    from cosim.master import CouplingOptions, Master
+    from cosim.results import (
+        RESOLVED_JSON, SUMMARY_JSON, Recorder, Results, convergence_summary, response_summary, write_json,
+    )
+    from cosim.scenario.system import plan_system
+
+    plan = plan_system(case, doc.source)
+    s = plan.scenario
+    if folder is not None:
+        folder.mkdir(parents=True, exist_ok=True)
+        write_json(folder / RESOLVED_JSON, plan.resolved())
+    instances = plan.instantiate()
+    master = None
+    recorder = None
+    summary: dict[str, Any] = {
+        "schema_version": 1, "scenario": doc.source, "title": doc.title, "case": case.name,
+        "label": case.label, "status": "failed", "error": None,
+        "time": {"start": s.simulation.start_time, "stop": s.stop_time, "dt": s.simulation.dt,
+                 "steps_planned": s.n_steps, "steps_done": 0},
+    }
+    task = bar.add_task(case.label or doc.title or "run", total=s.n_steps) if bar is not None else None
+    every = max(1, s.n_steps // 200)
+    start = time.perf_counter()
+    try:
+        master = Master(instances=instances, connections=plan.connections, signals=plan.signals,
+                        options=CouplingOptions(**plan.coupling_options()))
+        recorder = Recorder(plan.columns, {i.name: i for i in instances}, s.n_steps,
+                            s.output.decimation, folder)
+        master.initialize(start_time=s.simulation.start_time, step_size=s.simulation.dt)
+        recorder.sample(0, s.simulation.start_time)
+        for k in range(1, s.n_steps + 1):
+            stats = master.step()
+            recorder.log_step(stats)
+            recorder.sample(k, master.time)
+            if task is not None and (k % every == 0 or k == s.n_steps):
+                bar.update(task, completed=k)
+        summary["status"] = "completed"
+    except BaseException as exc:
+        summary["error"] = f"{type(exc).__name__}: {exc}"
+        raise
+    finally:
+        summary["wall_time_s"] = time.perf_counter() - start
+        if recorder is not None:
+            recorder.close()
+            summary["time"]["steps_done"] = recorder.steps
+            summary.update(response_summary(recorder, plan.summary_channels()))
+            summary["convergence"] = convergence_summary(recorder.stats())
+        if master is not None:
+            summary["master"] = _master_summary(master)
+            _terminate(master.terminate)
+        for inst in instances:
+            _terminate(inst.terminate)
+        if folder is not None:
+            write_json(folder / SUMMARY_JSON, summary)
+    return Results(recorder.time[: recorder.rows].copy(), recorder.series(), recorder.units, recorder.stats(),
+                   summary, folder, case.name, case.label)
+
+
+def _master_summary(master: Any) -> Any:
+    try:
+        return master.summary()
+    except Exception as exc:  # a summary must not hide the run's own error
+        return {"error": f"summary unavailable: {exc}"}
+
+
+def _terminate(function: Callable[[], None]) -> None:
+    try:
+        function()
+    except Exception:
+        pass  # an instance that already failed may refuse to terminate; the run's error matters
+
+
+def _progress(show: bool):
+    if not show:
+        return nullcontext(None)
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    return Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total} steps"),
+                    TimeElapsedColumn(), TimeRemainingColumn(), transient=False)

@@ -1,0 +1,331 @@
+"""Read a scenario (TOML file or dict), merge its `[[case]]` variants, validate into `Scenario`s.
+
+Every problem becomes one `ScenarioError` whose message names the file, the dotted key and what
+is expected; pydantic's own wording and tracebacks never reach the user.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ValidationError
+
+from cosim.errors import ScenarioError
+from cosim.scenario.schema import BUILTIN_BRIDGE, BUILTIN_VEHICLE, Case, Scenario
+
+DISCRIMINATOR_TAGS = ("builtin", "file")
+
+
+@dataclass(frozen=True)
+class ScenarioCase:
+    """One runnable variant: the validated scenario and the merged document it came from."""
+
+    name: str | None           # None when the scenario defines no [[case]]
+    label: str
+    scenario: Scenario
+    document: dict[str, Any] = field(repr=False)
+
+
+@dataclass(frozen=True)
+class ScenarioDocument:
+    """A loaded scenario file: where it came from and its cases (one if it defines none)."""
+
+    source: str
+    base_dir: Path
+    title: str
+    cases: tuple[ScenarioCase, ...]
+
+    @property
+    def has_cases(self) -> bool:
+        return self.cases[0].name is not None
+
+    def case(self, name: str) -> ScenarioCase:
+        for c in self.cases:
+            if c.name == name:
+                return c
+        raise ScenarioError(f"{self.source}: no case named {name!r}; cases: "
+                            f"{', '.join(str(c.name) for c in self.cases)}")
+
+
+def load_scenario(source: str | Path | dict, base_dir: str | Path | None = None) -> ScenarioDocument:
+    """Load and validate a scenario file (or an already-parsed dict) into its cases."""
+    if isinstance(source, dict):
+        raw, label = copy.deepcopy(source), "<scenario dict>"
+        base = Path(base_dir) if base_dir else Path.cwd()
+    else:
+        path = Path(source)
+        label = str(path)
+        try:
+            raw = tomllib.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise ScenarioError(f"{label}: scenario file not found") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ScenarioError(f"{label}: cannot read the scenario file: {exc}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ScenarioError(f"{label}: not valid TOML: {exc}") from None
+        base = Path(base_dir) if base_dir else path.resolve().parent
+    base = base.resolve()
+    title = raw.get("title") if isinstance(raw.get("title"), str) else ""
+    if not title and not isinstance(source, dict):
+        title = Path(source).stem
+
+    raw_cases = raw.pop("case", None)
+    if raw_cases is None:
+        scenario = _validate(raw, base, label)
+        return ScenarioDocument(label, base, title, (ScenarioCase(None, title, scenario, raw),))
+    if not isinstance(raw_cases, list) or not raw_cases:
+        raise ScenarioError(f"{label}: case: expected an array of tables ([[case]]) with at least one entry")
+    cases = []
+    seen: set[str] = set()
+    for j, entry in enumerate(raw_cases):
+        try:
+            case = Case.model_validate(entry)
+        except ValidationError as exc:
+            raise ScenarioError(_format(exc, label, prefix=f"case[{j}].", model=Case)) from None
+        if case.name in seen:
+            raise ScenarioError(f"{label}: case[{j}].name: {case.name!r} is used by another case")
+        seen.add(case.name)
+        merged = _merge_case(raw, case, label, j)
+        scenario = _validate(merged, base, label, case=f"case[{j}] ({case.name})")
+        cases.append(ScenarioCase(case.name, case.label or case.name, scenario, merged))
+    return ScenarioDocument(label, base, title, tuple(cases))
+
+
+def _merge_case(base: dict, case: Case, label: str, j: int) -> dict:
+    merged = copy.deepcopy(base)
+    for key, value in case.overrides().items():
+        if key != "vehicle":
+            merged[key] = _deep_merge(merged.get(key), value)
+            continue
+        vehicles = merged.get("vehicle")
+        if not isinstance(vehicles, list):
+            raise ScenarioError(f"{label}: case[{j}].vehicle: the base scenario has no [[vehicle]] to override")
+        if isinstance(value, dict):
+            merged["vehicle"] = [_deep_merge(v, value) for v in vehicles]
+        elif len(value) != len(vehicles):
+            raise ScenarioError(f"{label}: case[{j}].vehicle: expected {len(vehicles)} [[case.vehicle]] "
+                                f"entries (one per base vehicle), got {len(value)}")
+        else:
+            merged["vehicle"] = [_deep_merge(v, w) for v, w in zip(vehicles, value)]
+    return merged
+
+
+def _deep_merge(base: Any, override: Any) -> Any:
+    """Tables merge key by key; anything else replaces."""
+    if isinstance(base, dict) and isinstance(override, dict):
+        out = dict(base)
+        for key, value in override.items():
+            out[key] = _deep_merge(base.get(key), value)
+        return out
+    return copy.deepcopy(override)
+
+
+def _validate(raw: dict, base: Path, label: str, case: str | None = None) -> Scenario:
+    doc = _resolve_paths(copy.deepcopy(raw), base)
+    where = f"{label}: {case}:" if case else f"{label}:"
+    try:
+        scenario = Scenario.model_validate(doc)
+    except ValidationError as exc:
+        raise ScenarioError(_format(exc, where.rstrip(":"), prefix="", model=Scenario)) from None
+    _check_files(scenario, where)
+    return scenario
+
+
+def _resolve_paths(doc: dict, base: Path) -> dict:
+    """Make every file path in the document absolute, relative to the scenario's folder."""
+    def fix(table: Any, key: str, keep: tuple[str, ...] = ()) -> None:
+        if isinstance(table, dict) and isinstance(table.get(key), str) and table[key] not in keep:
+            table[key] = str((base / table[key]).resolve())
+
+    fix(doc.get("bridge"), "fmu", keep=(BUILTIN_BRIDGE,))
+    bridge = doc.get("bridge")
+    if isinstance(bridge, dict):
+        fix(bridge.get("parameters"), "mesh_file")
+    for vehicle in doc.get("vehicle", []) if isinstance(doc.get("vehicle"), list) else []:
+        fix(vehicle, "fmu", keep=(BUILTIN_VEHICLE,))
+    track = doc.get("track")
+    if isinstance(track, dict):
+        fix(track.get("irregularity"), "file")
+        fix(track.get("ballast"), "file")
+    fix(doc.get("output"), "folder")
+    return doc
+
+
+def _check_files(scenario: Scenario, where: str) -> None:
+    files = []
+    if not scenario.bridge.builtin:
+        files.append(("bridge.fmu", scenario.bridge.fmu))
+    else:
+        files.append(("bridge.parameters.mesh_file", scenario.bridge.parameters.mesh_file))
+    files += [(f"vehicle[{k}].fmu", v.fmu) for k, v in enumerate(scenario.vehicles) if not v.builtin]
+    if scenario.track is not None:
+        files.append(("track.irregularity.file", scenario.track.irregularity.file))
+        files.append(("track.ballast.file", scenario.track.ballast.file))
+    for key, name in files:
+        if name is not None and not Path(name).is_file():
+            raise ScenarioError(f"{where} {key}: file not found: {name}")
+
+
+# ---------------------------------------------------------------------------------------------
+# error messages
+
+def _format(exc: ValidationError, where: str, prefix: str, model: type[BaseModel]) -> str:
+    lines = [_describe(err, prefix, model) for err in exc.errors(include_url=False)]
+    if len(lines) == 1:
+        return f"{where}: {lines[0]}"
+    return f"{where}: {len(lines)} problems:\n" + "\n".join(f"  {line}" for line in lines)
+
+
+def _describe(err: dict, prefix: str, model: type[BaseModel]) -> str:
+    loc = _clean_loc(err["loc"])
+    kind, ctx, value = err["type"], err.get("ctx") or {}, err.get("input")
+    if kind == "value_error" or kind == "assertion_error":
+        text = str(ctx.get("error", err["msg"]))
+        head, sep, rest = text.partition(": ")
+        if sep and _looks_like_key(head):
+            return f"{prefix}{_dotted(loc + tuple(_split_key(head)))}: {rest}"
+        return f"{prefix}{_dotted(loc) or 'scenario'}: {text}"
+    key = f"{prefix}{_dotted(loc) or 'scenario'}"
+    if kind == "extra_forbidden":
+        raw = tuple(i for i in err["loc"] if not (isinstance(i, str) and i.startswith("function-")))
+        allowed = _allowed_keys(model, raw[:-1])
+        hint = f"; expected one of: {', '.join(allowed)}" if allowed else ""
+        return f"{key}: unknown key{hint}"
+    if kind == "missing":
+        return f"{key}: required key missing"
+    expected = _EXPECTED.get(kind)
+    if expected is None:
+        expected = err["msg"][0].lower() + err["msg"][1:]
+    else:
+        count = ctx.get("min_length", ctx.get("max_length"))
+        expected = expected.format(entries="entry" if count == 1 else "entries",
+                                   **{k: v if isinstance(v, str) else _show(v) for k, v in ctx.items()})
+    if kind in ("model_type", "dict_type", "model_attributes_type"):
+        return f"{key}: expected a table, got {_show(value)}"
+    return f"{key}: {expected}, got {_show(value)}"
+
+
+_EXPECTED = {
+    "greater_than": "expected a number > {gt}",
+    "greater_than_equal": "expected a number >= {ge}",
+    "less_than": "expected a number < {lt}",
+    "less_than_equal": "expected a number <= {le}",
+    "float_type": "expected a number",
+    "float_parsing": "expected a number",
+    "int_type": "expected an integer",
+    "int_from_float": "expected an integer",
+    "string_type": "expected a string",
+    "bool_type": "expected true or false",
+    "list_type": "expected an array",
+    "literal_error": "expected {expected}",
+    "string_pattern_mismatch": "expected a string matching {pattern}",
+    "string_too_short": "expected a non-empty string",
+    "too_short": "expected at least {min_length} {entries}",
+    "too_long": "expected at most {max_length} {entries}",
+    "finite_number": "expected a finite number",
+}
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, float) and math.isfinite(value):
+        return repr(value)
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _clean_loc(loc: tuple) -> tuple:
+    """Drop the union tags pydantic inserts (`bridge.builtin.parameters` -> `bridge.parameters`)."""
+    out: list = []
+    for item in loc:
+        if item in DISCRIMINATOR_TAGS and (out[-1:] == ["bridge"] or (len(out) >= 2 and out[-2] == "vehicle")):
+            continue
+        if isinstance(item, str) and item.startswith("function-"):
+            continue
+        out.append(item)
+    return tuple(out)
+
+
+def _dotted(loc: tuple) -> str:
+    text = ""
+    for item in loc:
+        text += f"[{item}]" if isinstance(item, int) else (f".{item}" if text else str(item))
+    return text
+
+
+def _looks_like_key(text: str) -> bool:
+    return bool(text) and all(part.replace("_", "a").replace("[", "").replace("]", "").isalnum()
+                              for part in text.split("."))
+
+
+def _split_key(text: str) -> list:
+    parts: list = []
+    for piece in text.split("."):
+        name, _, rest = piece.partition("[")
+        parts.append(name)
+        while rest:
+            index, _, rest = rest.partition("]")
+            parts.append(int(index) if index.isdigit() else index)
+            rest = rest.lstrip("[")
+    return parts
+
+
+def _allowed_keys(model: type[BaseModel], loc: tuple) -> list[str]:
+    """Keys accepted by the table at `loc`, found by walking the schema's type annotations."""
+    current: Any = model
+    for item in loc:
+        current = _step(current, item)
+        if current is None:
+            return []
+    current = _as_model(current)
+    if current is None:
+        return []
+    return [f.alias or name for name, f in current.model_fields.items()
+            if name not in ("disabled",)]
+
+
+def _step(tp: Any, item: Any) -> Any:
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        if not isinstance(item, str):
+            return None
+        for name, f in tp.model_fields.items():
+            if item in (name, f.alias):
+                return f.annotation
+        return None
+    origin = typing.get_origin(tp)
+    if origin is typing.Annotated:
+        return _step(typing.get_args(tp)[0], item)
+    if origin in (list, tuple) and isinstance(item, int):
+        return typing.get_args(tp)[0]
+    if origin in (typing.Union, types.UnionType):
+        members = [typing.get_args(a)[0] if typing.get_origin(a) is typing.Annotated else a
+                   for a in typing.get_args(tp)]
+        if item in DISCRIMINATOR_TAGS:   # a tagged union: builtin member first, file member second
+            return members[DISCRIMINATOR_TAGS.index(item)]
+        for member in members:
+            found = _step(member, item)
+            if found is not None:
+                return found
+    return None
+
+
+def _as_model(tp: Any) -> type[BaseModel] | None:
+    origin = typing.get_origin(tp)
+    if origin is typing.Annotated:
+        return _as_model(typing.get_args(tp)[0])
+    if origin in (typing.Union, types.UnionType):
+        # a tagged union after the tag was stripped: report the builtin member's keys
+        for arg in typing.get_args(tp):
+            model = _as_model(arg)
+            if model is not None:
+                return model
+        return None
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        return tp
+    return None

@@ -1,0 +1,183 @@
+"""References of a crossing from statics: the static mid-span deflection under the vehicles' static
+axle loads (the denominator of the DAF) and the bridge's first natural frequency (resonance speeds).
+
+The bridge is the FE beam of our bridge FMU, built by its own core (`fmus.bridge.vbi_bridge`) with
+the FMU's defaults, so the static reference has the same mesh as the dynamic run. The mid-span
+deflection under a set of point loads is taken from the influence line: by Maxwell–Betti, the
+mid-span deflection per unit load at x is the deflection at x under a unit load at mid-span,
+`eta(x) = N(x) K⁻¹ N(x_mid)ᵀ` (one solve). The Hermite interpolation is exact for the static
+deflection of an Euler–Bernoulli beam under nodal loads, so eta is the exact beam value, not only
+the FE one. Static axle loads come from the vehicle core (`static_axle_loads`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse.linalg
+
+from cosim.scenario.schema import Scenario
+
+
+@dataclass(frozen=True)
+class StaticReference:
+    """What statics says about one crossing of one span."""
+
+    span: int
+    max_deflection: float      # max over the crossing of |static mid-span deflection|, m
+    time_of_max: float         # when the vehicles' static loads give it, s
+    first_frequency: float     # f_1 of the bridge, Hz
+    axle_loads: tuple[float, ...]  # static axle loads of every axle (contact slot order), N
+    axle_spacing: float        # front-to-rear axle distance of the first vehicle, m (0 for one axle)
+
+
+class BridgeStatics:
+    """The bridge's FE beam and its mid-span influence lines."""
+
+    def __init__(self, scenario: Scenario):
+        from fmus.bridge.vbi_bridge import Beam, read_mesh, uniform_mesh
+        from fmus.bridge.vbi_bridge.contact import BeamProbe
+        from fmus.bridge.vbi_bridge.parameters import BridgeParameters
+
+        if not scenario.bridge.builtin:
+            raise ValueError("static references need our builtin bridge (its FE model)")
+        p = scenario.bridge.parameters
+        n = p.n_spans
+        spans = list(p.span_length)
+        EI = p.EI if len(p.EI) == n else list(p.EI) * n
+        mass = p.mass_per_length if len(p.mass_per_length) == n else list(p.mass_per_length) * n
+        if p.mesh_file:
+            mesh = read_mesh(p.mesh_file, spans)
+        else:
+            n_elements = p.n_elements if p.n_elements is not None else BridgeParameters().n_elements
+            mesh = uniform_mesh(spans, n_elements)
+        self.mesh = mesh
+        self.beam = Beam(mesh, EI, mass)
+        self.probe = BeamProbe(self.beam)
+        self._stiffness = scipy.sparse.linalg.splu(self.beam.stiffness().tocsc())
+
+    @property
+    def length(self) -> float:
+        return self.mesh.length
+
+    def influence(self, span: int):
+        """eta(x): mid-span deflection of `span` per unit *upward* force at x (0 off the bridge)."""
+        midspans = self.mesh.midspans
+        if not 0 <= span < len(midspans):
+            raise ValueError(f"span {span} does not exist (the bridge has {len(midspans)})")
+        row = self.probe.rows(np.array([midspans[span]]))
+        field = self._stiffness.solve(row.spread(np.ones(1), self.beam.n_free))
+
+        def eta(x: np.ndarray) -> np.ndarray:
+            x = np.asarray(x, dtype=float)
+            return self.probe.rows(x.ravel()).apply(field).reshape(x.shape)
+
+        return eta
+
+    def first_frequency(self) -> float:
+        omega, _ = self.beam.natural_frequencies(1)
+        return float(omega[0] / (2.0 * math.pi))
+
+
+def static_reference(scenario: Scenario, span: int = 0) -> StaticReference:
+    """Max |static mid-span deflection| of `span` over the crossing, sampled at every step.
+
+    The vehicles move as in the dynamic run (same start, speed, acceleration and time grid), each
+    axle carrying its static load; the static and the dynamic maxima are thus taken over the same
+    instants. Displacements are upward positive and axle loads push down, hence the minus sign.
+    """
+    bridge = BridgeStatics(scenario)
+    eta = bridge.influence(span)
+    sim = scenario.simulation
+    times = sim.start_time + sim.dt * np.arange(scenario.n_steps + 1)
+    deflection = np.zeros_like(times)
+    loads: list[float] = []
+    for vehicle in scenario.vehicles:
+        axle_loads = vehicle_static_loads(vehicle)
+        loads += list(axle_loads)
+        positions = axle_positions(vehicle.kinematics(sim.start_time), times)
+        deflection -= eta(positions) @ axle_loads
+    k = int(np.argmax(np.abs(deflection)))
+    first = scenario.vehicles[0]
+    return StaticReference(
+        span=span, max_deflection=float(abs(deflection[k])), time_of_max=float(times[k]),
+        first_frequency=bridge.first_frequency(), axle_loads=tuple(float(f) for f in loads),
+        axle_spacing=float(first.axle_offsets[0] - first.axle_offsets[-1]),
+    )
+
+
+def axle_positions(kinematics, times: np.ndarray) -> np.ndarray:
+    """Positions (n_times, n_axles) of a vehicle's axles: the schedule of `AxleKinematics`, vectorised."""
+    tau = np.clip(times - kinematics.start_time, 0.0, kinematics.stop_after)
+    travelled = kinematics.speed * tau + 0.5 * kinematics.acceleration * tau * tau
+    return kinematics.centroid_start + kinematics.axle_offsets[None, :] + travelled[:, None]
+
+
+def vehicle_static_loads(vehicle) -> np.ndarray:
+    """F_s,i of a builtin vehicle, with the vehicle FMU's own defaults for parameters not given."""
+    from fmus.vehicle.vbi_vehicle import VehicleParameters, static_axle_loads
+
+    if not vehicle.builtin:
+        raise ValueError(f"vehicle {vehicle.name!r} is a third-party FMU: its static axle loads are unknown")
+    p = vehicle.parameters
+    n = vehicle.n_axles
+    starts = vehicle_fmu_starts()
+
+    def per_axle(name: str) -> tuple[float, ...]:
+        value = getattr(p, name)
+        if value is None:
+            return tuple(float(starts[f"{name}[{i}]"]) for i in range(n))
+        return tuple(float(v) for v in (value if len(value) == n else list(value) * n))
+
+    params = VehicleParameters(
+        model=p.model,
+        body_mass=p.body_mass,
+        body_pitch_inertia=p.body_pitch_inertia if p.body_pitch_inertia is not None
+        else float(starts["body_pitch_inertia"]),
+        axle_offset=tuple(float(a) for a in vehicle.axle_offsets),
+        suspension_stiffness=per_axle("suspension_stiffness"),
+        suspension_damping=per_axle("suspension_damping"),
+        wheel_mass=per_axle("wheel_mass"),
+        tyre_stiffness=per_axle("tyre_stiffness"),
+        tyre_damping=per_axle("tyre_damping"),
+        gravity=p.gravity if p.gravity is not None else float(starts["gravity"]),
+    )
+    return np.asarray(static_axle_loads(params), dtype=float)
+
+
+def vehicle_fmu_starts() -> dict[str, str]:
+    """Start values of the builtin vehicle FMU's parameters (its defaults), by variable name."""
+    from cosim.build import build_fmu
+
+    return _starts(str(build_fmu("vehicle")))
+
+
+@lru_cache(maxsize=4)
+def _starts(path: str) -> dict[str, str]:
+    from fmpy import read_model_description
+
+    md = read_model_description(Path(path))
+    return {v.name: v.start for v in md.modelVariables if v.start is not None}
+
+
+def resonance_speeds(first_frequency: float, spacing: float, orders=(1, 2, 3)) -> dict[int, float]:
+    """v_i = f_1 d / i: the i-th harmonic of the load passing period d/v meets f_1.
+
+    Yang, Yau & Hsu (1997), "Vibration of simple beams due to trains moving at high speeds",
+    Engineering Structures 19(11), Eq. for the resonant speed; EN 1991-2 §6.4.6.2 writes the same
+    as v_i = n_0 λ_i with λ_i = d / i.
+    """
+    return {i: first_frequency * spacing / i for i in orders}
+
+
+def cancellation_speeds(first_frequency: float, span_length: float, orders=(1, 2, 3)) -> dict[int, float]:
+    """v = 2 f_1 L / (2i + 1): a single moving force leaves no free vibration of mode 1 behind.
+
+    Yang, Yau & Hsu (1997), cancellation condition of the first mode (the crossing time L/v is
+    i + 1/2 natural periods).
+    """
+    return {i: 2.0 * first_frequency * span_length / (2 * i + 1) for i in orders}
