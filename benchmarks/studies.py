@@ -24,8 +24,10 @@ AGREEMENT = 1e-6
 @dataclass(frozen=True)
 class Settings:
     repeats: int = 3
+    front_axle_start: float = -20.0      # m, Example 2's start (closer = shorter runs, for tests)
     example2_end: float = 1.910          # s, the paper's window
-    matrix_end: float = 0.75             # s of Example 2 in the scheme matrix (both axles enter, front leaves)
+    matrix_front: float = -2.0           # m: the scheme matrix starts Example 2's vehicle 2 m before the bridge ...
+    matrix_end: float = 0.3              # s: ... so that 0.3 s see both axles enter (0.024 s, 0.21 s)
     heavy_end: float = 1.0               # s of the heavy-vehicle crossing (dt 1e-3)
     tolerances: tuple[float, ...] = (1e-6, 1e-8, 1e-10)
     elements: tuple[int, ...] = (20, 200, 2000)
@@ -36,7 +38,7 @@ class Settings:
     reference_dt: float = 1.25e-5
 
 
-QUICK = Settings(repeats=1, example2_end=0.3, matrix_end=0.3, heavy_end=0.3, tolerances=(1e-6, 1e-10),
+QUICK = Settings(repeats=1, example2_end=0.3, matrix_end=0.15, heavy_end=0.3, tolerances=(1e-6, 1e-10),
                  elements=(20, 200, 2000), cars=((1, 2), (4, 4), (16, 4)), scaling_steps=40,
                  accuracy_end=0.3, accuracy_dts=(4e-4, 2e-4, 1e-4), reference_dt=2.5e-5)
 
@@ -50,7 +52,7 @@ def peak_relative_error(values: np.ndarray, reference: np.ndarray) -> float:
 
 def versus_monolithic(s: Settings) -> tuple[list[dict], Measurement]:
     """Example 2: co-simulation (as the scenario configures it, and the recommended coupling) vs monolithic."""
-    doc = systems.example2(end_time=s.example2_end)
+    doc = systems.example2(end_time=s.example2_end, front_axle_start=s.front_axle_start)
     mono_wall, ref = timed(s.repeats, lambda: mo.solve(*systems.monolithic_example2(doc)))
     system = CoupledSystem(doc)
     variants = [("scenario file (GS, Aitken, eps 1e-12 m)", {}),
@@ -89,7 +91,7 @@ def agreement(m: Measurement, ref, quantity: str) -> float:
 def scheme_matrix(s: Settings) -> list[dict]:
     """Iterations and wall time of every scheme x acceleration x tolerance on two systems."""
     rows = []
-    cases = [("Example 2", systems.example2(end_time=s.matrix_end)),
+    cases = [("Example 2", systems.example2(end_time=s.matrix_end, front_axle_start=s.matrix_front)),
              ("heavy on light", systems.heavy_on_light(end_time=s.heavy_end))]
     for system_name, doc in cases:
         system = CoupledSystem(doc)
@@ -152,13 +154,13 @@ def scaling(s: Settings) -> list[dict]:
 
 def accuracy_per_cost(s: Settings) -> list[dict]:
     """Peak error of the mid-span displacement vs a fine monolithic reference, against wall time."""
-    ref_doc = systems.example2(end_time=s.accuracy_end, dt=s.reference_dt)
+    ref_doc = systems.example2(end_time=s.accuracy_end, dt=s.reference_dt, front_axle_start=s.front_axle_start)
     ref = mo.solve(*systems.monolithic_example2(ref_doc))
     rows = []
     variants = [("explicit GS", dict(iterative=False)),
                 ("iterative GS + IQN-ILS, tol 1e-10", dict(BEST, **tolerance_options(1e-10)))]
     for dt in s.accuracy_dts:
-        doc = systems.example2(end_time=s.accuracy_end, dt=dt)
+        doc = systems.example2(end_time=s.accuracy_end, dt=dt, front_axle_start=s.front_axle_start)
         system = CoupledSystem(doc)
         stride = int(round(dt / s.reference_dt))
         reference = ref.midspan_displacement[::stride, 0]

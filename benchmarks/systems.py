@@ -42,20 +42,22 @@ def example2(end_time: float | None = None, dt: float | None = None, n_elements:
     return doc
 
 
-# Heavy vehicle, light bridge. Wheel masses in rigid contact give the Gauss–Seidel map on the road
-# displacement the slope -(4 m_w / h^2) * (dw/dF of the bridge at the contact); with 6 t wheels on a
-# 1.5 t/m span that is well below -1 (plain iteration diverges, see the `schemes` study).
+# Heavy vehicle, light bridge. A wheel mass in rigid contact gives the Gauss–Seidel map on the road
+# displacement the slope lambda = -(2 m_w / h^2) * f, with 2/h^2 from the backward-difference wheel
+# acceleration and f = N (K + 4/h^2 M)^-1 N^T the bridge's one-step flexibility at the contact.
+# Computed with benchmarks/monolithic.py's beam for these numbers (h = 1e-3 s): f = 1.09e-10 m/N at
+# x = 2 m and 1.05e-10 m/N at mid-span, so lambda = -2.2 ... -2.1: plain iteration diverges.
 HEAVY = {
-    "bridge": {"span_length": [20.0], "EI": [2.0e9], "mass_per_length": [1.5e3], "n_elements": 20},
+    "bridge": {"span_length": [20.0], "EI": [2.0e9], "mass_per_length": [1.0e3], "n_elements": 20},
     "vehicle": {"body_mass": 4.0e4, "body_pitch_inertia": 5.0e5, "suspension_stiffness": 2.0e6,
-                "suspension_damping": 2.0e4, "wheel_mass": 6.0e3, "gravity": 9.81},
+                "suspension_damping": 2.0e4, "wheel_mass": 1.0e4, "gravity": 9.81},
     "axle_offsets": [3.0, -3.0],
     "speed": 20.0,
 }
 
 
 def heavy_on_light(end_time: float = 1.0, dt: float = 1e-3) -> dict:
-    """A 52 t two-axle vehicle (6 t wheels, rigid contact) crossing a light 20 m span from x = 0."""
+    """A 60 t two-axle vehicle (10 t wheels, rigid contact) crossing a light 20 m span from x = 0.5 m."""
     return {
         "title": "heavy vehicle on a light flexible bridge",
         "simulation": {"dt": dt, "end_time": end_time},

@@ -82,8 +82,11 @@ def build_fmu(kind: str, dest: Path | None = None, force: bool = False) -> Path:
         if proc.returncode != 0 or len(built) != 1:
             raise BuildError(f"building the {kind} FMU failed:\n{proc.stdout}\n{proc.stderr}")
         add_initial_unknowns(built[0])
-        partial = target.with_suffix(".fmu.part")
-        shutil.move(str(built[0]), partial)
+        # a private partial file in the target folder, then an atomic rename: concurrent builders
+        # (sweep workers, parallel test runs) never see or overwrite a half-written FMU
+        fd, partial = tempfile.mkstemp(suffix=".fmu.part", dir=folder)
+        os.close(fd)
+        shutil.copyfile(built[0], partial)
         os.replace(partial, target)
     return target
 

@@ -41,10 +41,13 @@ class ResidualNorm:
         self.atol = np.array([t.atol for t in pick], dtype=float)
         self.rtol = np.array([t.rtol for t in pick], dtype=float)
         self._positive = bool(np.all(self.atol > 0))
+        self._absolute = self._positive and not np.any(self.rtol)  # bound = atol exactly
 
     def __call__(self, residual: np.ndarray, value: np.ndarray) -> float:
         if residual.size == 0:
             return 0.0
+        if self._absolute:
+            return float((np.abs(residual) / self.atol).max())
         bound = self.atol + self.rtol * np.abs(value)
         size = np.abs(residual)
         if self._positive:

@@ -66,7 +66,6 @@ class InstancePorts:
     out_conn: np.ndarray         # connections whose source is this instance ...
     out_pos: np.ndarray          # ... and their positions in `outputs`
     input_buffer: np.ndarray
-    plain: bool = False          # every outgoing connection has scale 1 and offset 0 (a plain copy)
 
 
 class CouplingGraph:
@@ -102,22 +101,13 @@ class CouplingGraph:
         extra = {name: list(vars_) for name, vars_ in (extra_outputs or {}).items()}
         self.ports = {name: self._ports(inst, extra.get(name, [])) for name, inst in self.instances.items()}
         self.size = n
-        # every instance's outputs side by side in one vector (the schemes read into it)
-        self.output_offsets: dict[str, int] = {}
-        total = 0
-        for name, ports in self.ports.items():
-            self.output_offsets[name] = total
-            total += len(ports.outputs) if ports.outputs is not None else 0
-        self.output_size = total
 
     # ---------------------------------------------------------------- values
 
     def map_outputs(self, name: str, outputs: np.ndarray, into: np.ndarray) -> None:
         """Write the connection values sourced by instance `name` from its output values."""
         p = self.ports[name]
-        if p.plain:
-            into[p.out_conn] = outputs[p.out_pos]
-        elif p.out_conn.size:
+        if p.out_conn.size:
             into[p.out_conn] = self.scale[p.out_conn] * outputs[p.out_pos] + self.offset[p.out_conn]
 
     def set_inputs(self, name: str, connection_values: np.ndarray, signal_values: np.ndarray) -> None:
@@ -226,6 +216,4 @@ class CouplingGraph:
             in_signal_pos=ints(in_spos), in_signal_idx=ints(in_sidx),
             out_conn=ints(out_conn), out_pos=ints(out_pos),
             input_buffer=np.zeros(len(in_names)),
-            plain=bool(out_conn) and all(self.connections[k].scale == 1.0 and self.connections[k].offset == 0.0
-                                         for k in out_conn),
         )

@@ -10,9 +10,11 @@ from __future__ import annotations
 import atexit
 import collections
 import ctypes
+import itertools
 import re
 import shutil
 import time
+import weakref
 import zipfile
 from time import perf_counter
 from pathlib import Path
@@ -128,7 +130,7 @@ class FmuInstance:
         for pname in (parameters or {}):
             _parameter_variable(variables, pname, name)
         unzip = extracted_dir(path)
-        log: collections.deque = collections.deque(maxlen=LOG_LINES)
+        log = _LogSink(maxlen=LOG_LINES)
         identifier = md.coSimulation.modelIdentifier
         try:
             if version == "2.0":
@@ -440,17 +442,42 @@ def _array_size(var, by_vr: Mapping[int, Any]) -> int:
     return size
 
 
-def _fmi2_callbacks(log: collections.deque) -> fmi2CallbackFunctions:
+# FMPy's native logger proxy (it formats the variadic arguments ctypes cannot pass) keeps ONE
+# global Python target: the logger of the last callbacks it was given. A per-instance target would
+# be freed with its instance and leave the proxy calling freed memory (a segfault in whichever FMU
+# logs next, ours or not). So every instance shares this module-level logger, which lives as long
+# as the process, and routes each message by the instance's componentEnvironment.
+_LOG_SINKS: "weakref.WeakValueDictionary[int, _LogSink]" = weakref.WeakValueDictionary()
+_LOG_IDS = itertools.count(1)
+
+
+class _LogSink(collections.deque):
+    """An instance's recent FMU log lines (a deque that can be weakly referenced)."""
+
+
+def _route_fmi2_message(env, instance, status, category, message):
+    text = f"[{STATUS_NAMES.get(status, status)}] {(message or b'').decode(errors='replace')}"
+    sink = _LOG_SINKS.get(env or 0)
+    if sink is not None:
+        sink.append(text)
+    else:  # an FMU instantiated by someone else with FMPy's default callbacks: print as FMPy does
+        print(text)
+
+
+_FMI2_LOGGER = fmi2CallbackLoggerTYPE(_route_fmi2_message)
+
+
+def _fmi2_callbacks(log: _LogSink) -> fmi2CallbackFunctions:
     from fmpy import calloc, free
     from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
 
-    def logger(env, instance, status, category, message):
-        log.append(f"[{STATUS_NAMES.get(status, status)}] {(message or b'').decode(errors='replace')}")
-
+    key = next(_LOG_IDS)
+    _LOG_SINKS[key] = log
     callbacks = fmi2CallbackFunctions()
-    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+    callbacks.logger = _FMI2_LOGGER
     callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
     callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    callbacks.componentEnvironment = key
     try:
         from fmpy.logging import addLoggerProxy
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import subprocess
 import sys
 import zipfile
 from pathlib import Path
@@ -35,22 +37,45 @@ def drive(t):
     return np.array([t])
 
 
+RAISING_RUN = """
+import json, sys
+sys.path.insert(0, sys.argv[1])
+import numpy as np
+from master_fmu_builds import build_test_fmu
+from cosim.coupling import Connection, SignalSource
+from cosim.errors import CosimError, FmuError
+from cosim.fmu import FmuInstance
+from cosim.master import CouplingOptions, Master
+f = FmuInstance.load(build_test_fmu("master_test_faulty", handle_state=False), "F", {"fail_time": 0.025})
+master = Master([f], [Connection("drive", "0", "F", "u")], [SignalSource("drive", lambda t: np.array([t]), 1)],
+                CouplingOptions(iterative=False))
+done = []
+master.initialize(0.0, 0.01)
+try:
+    master.run(0.1, on_step=lambda t, s: done.append(t))
+    out = {"raised": None}
+except FmuError as exc:
+    out = {"raised": "FmuError", "cosim_error": isinstance(exc, CosimError), "message": str(exc)}
+out["done"] = done
+out["steps"] = master.summary()["steps"]
+master.terminate()
+master.terminate()  # safe twice, and after fmi2Fatal no further FMI call is made
+print(json.dumps(out))
+"""
+
+
 def test_fmu_raising_in_do_step_gives_fmu_error_naming_instance_time_and_step():
-    f = faulty(fail_time=0.025)
-    master = Master([f], [Connection("drive", "0", "F", "u")], [SignalSource("drive", drive, 1)],
-                    CouplingOptions(iterative=False))
-    done = []
-    master.initialize(0.0, 0.01)
-    with pytest.raises(FmuError) as info:
-        master.run(0.1, on_step=lambda t, s: done.append(t))
-    message = str(info.value)
+    # In its own process: pythonfmu 0.7 keeps dangling pointers to an instance whose Python code
+    # raised (docs/interface.md, "pythonfmu trap"), which can crash a later garbage collection.
+    proc = subprocess.run([sys.executable, "-c", RAISING_RUN, str(Path(__file__).parent / "fmus" / "master")],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out["raised"] == "FmuError" and out["cosim_error"]  # the CLI prints it without a traceback
     for part in ("step 3", "instance 'F'", "doStep from t=0.02", "fmi2Fatal", "deliberate failure"):
-        assert part in message, message
-    assert isinstance(info.value, CosimError)  # the CLI prints it without a traceback
+        assert part in out["message"], out["message"]
     # the steps before the failure were delivered and are kept in the statistics
-    assert done == pytest.approx([0.01, 0.02]) and master.summary()["steps"] == 2
-    master.terminate()
-    master.terminate()  # safe twice, and after fmi2Fatal no further FMI call is made
+    assert out["done"] == pytest.approx([0.01, 0.02]) and out["steps"] == 2
 
 
 def test_discarded_step_is_an_fmu_error():

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import textwrap
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -158,10 +157,16 @@ def test_a_rerun_computes_only_missing_and_failed_cases(first_run, client):
 
 def test_command_line_on_an_existing_scheduler(first_run, client):
     plan, outcome = first_run
+    # a stored case computed by FMUs of other sources is reused, with a warning
+    path = outcome.folder / CASES_DIR / f"{plan.cases[0].id}.json"
+    stored = json.loads(path.read_text())
+    assert set(stored["fmus"]) == {"bridge", "vehicle"}
+    path.write_text(json.dumps(dict(stored, fmus=dict(stored["fmus"], bridge="0" * 16))))
     result = CliRunner().invoke(sweep_command, [str(plan.source), "-o", str(outcome.folder), "--scheduler",
                                                 client.scheduler.address, "--no-progress", "--no-plots"])
     # the failed case is retried (and fails again): exit status 1, everything else found stored
     assert result.exit_code == 1, result.output
     assert "4 cases: 3 ok, 1 unconverged; run now: 1, found stored: 3" in result.output
+    assert "warning: 1 stored case(s) were computed with FMUs built from other sources" in result.output
     listing = CliRunner().invoke(sweep_command, [str(plan.source), "--list"])
     assert listing.exit_code == 0 and all(c.id in listing.output for c in plan.cases)

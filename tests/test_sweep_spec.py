@@ -112,6 +112,16 @@ def test_set_and_unset_prepare_the_base_for_every_case(folder):
         assert case.document["output"]["plots"] is False     # the sweep plots; cases do not
 
 
+def test_a_table_value_replaces_the_whole_table(folder):
+    write(folder, "base.toml", BASE + '[track.ballast]\nkind = "constant"\nstiffness = 1.0e8\n')
+    plan = load_sweep(sweep(folder, """
+        [grid]
+        "track.ballast" = [{ kind = "rigid" }, { kind = "constant", stiffness = 1.2405e8 }]
+    """))
+    assert [c.document["track"]["ballast"] for c in plan.cases] == [
+        {"kind": "rigid"}, {"kind": "constant", "stiffness": 1.2405e8}]
+
+
 def test_a_list_of_base_cases_is_one_more_dimension(folder):
     write(folder, "base.toml", BASE + """
 [[case]]
@@ -137,7 +147,7 @@ name = "vehicle"
     ("foo = 1\n", r"sweep\.toml: foo: unknown key; expected one of: .*grid.*set"),
     ('[grid]\n"vehicle.0.speed" = { start = 1.0, stop = 2.0 }\n',
      r'grid\."vehicle\.0\.speed": give exactly one of \'num\' and \'step\''),
-    ('[grid]\n"vehicle.0.speed" = [{ a = 1 }]\n', r"expected a number, string, boolean or a non-empty array"),
+    ('[grid]\n"vehicle.0.speed" = [[[1.0]]]\n', r"expected a number, string, boolean, a non-empty array of them"),
     ('[[zip]]\n"vehicle.0.speed" = [1.0, 2.0]\n"vehicle.0.acceleration" = [0.0]\n',
      r"zip\[0\]: zipped lists must have the same length, got vehicle\.0\.speed \(2\), vehicle\.0\.acceleration \(1\)"),
     ('[grid]\n"vehicle.0.speed" = [30.0]\n[set]\n"vehicle.0.speed" = 20.0\n',

@@ -9,7 +9,8 @@ import pytest
 
 from cosim.scenario.loader import load_scenario
 from cosim.sweep.statics import (
-    BridgeStatics, cancellation_speeds, resonance_speeds, static_reference, vehicle_static_loads,
+    BridgeStatics, cancellation_speeds, irregularity_speeds, resonance_speeds, static_reference,
+    vehicle_static_loads,
 )
 
 L, EI, MASS = 20.0, 7.025e10, 1.0e4
@@ -101,3 +102,6 @@ def test_resonance_and_cancellation_speeds():
     # the crossing time L/v of a cancellation speed is i + 1/2 periods of mode 1
     for i, v in cancellation_speeds(f1, L).items():
         assert (L / v) * f1 == pytest.approx(i + 0.5)
+    # a 1 m wave met at v excites f = v / l1: modes 1 (10.4 Hz) and 3 (93.7 Hz) lie in 10-120 m/s
+    frequencies = [f1 * n * n for n in (1, 2, 3, 4)]   # simply supported beam: f_n = n² f_1
+    assert irregularity_speeds(frequencies, 1.0, 10.0, 120.0) == pytest.approx({1: f1, 2: 4 * f1, 3: 9 * f1})

@@ -14,6 +14,7 @@ few-column matrices of a coupling step numpy's wrappers cost 15 µs a call, the 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.linalg import lapack
@@ -58,8 +59,14 @@ def householder_qr(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     packed, tau, _, info = lapack.dgeqrf(a)
     if info != 0:
         raise np.linalg.LinAlgError(f"QR factorisation failed (LAPACK dgeqrf info {info})")
-    r = np.triu(packed[:k, :k])
+    r = np.where(_upper(k), packed[:k, :k], 0.0)  # np.triu, without rebuilding its mask every call
     q, _, info = lapack.dorgqr(packed[:, :k], tau)
     if info != 0:
         raise np.linalg.LinAlgError(f"QR factorisation failed (LAPACK dorgqr info {info})")
     return q, r
+
+
+@lru_cache(maxsize=256)
+def _upper(k: int) -> np.ndarray:
+    """Boolean mask of the upper triangle (diagonal included) of a k × k matrix."""
+    return np.triu(np.ones((k, k), dtype=bool))

@@ -30,12 +30,21 @@ from cosim.statistics import StepStats
 log = logging.getLogger("cosim.master")
 
 
+def output_layout(graph: CouplingGraph) -> tuple[dict[str, int], int]:
+    """Where each instance's output group starts in one vector of all outputs, and its length."""
+    offsets, total = {}, 0
+    for name, ports in graph.ports.items():
+        offsets[name] = total
+        total += len(ports.outputs) if ports.outputs is not None else 0
+    return offsets, total
+
+
 class CompatibilityPairs:
-    """Eq. 21 pairs resolved to positions in the vector of all instances' outputs (graph.output_offsets)."""
+    """Eq. 21 pairs resolved to positions in the vector of all instances' outputs (`output_layout`)."""
 
     def __init__(self, graph: CouplingGraph, pairs: Sequence[tuple[str, str, str, str]], norm: CompatibilityNorm):
         self.norm = norm
-        offsets = graph.output_offsets
+        offsets, _ = output_layout(graph)
         self.first = np.asarray([offsets[a] + graph.output_position(a, var_a) for a, var_a, _, _ in pairs],
                                 dtype=np.intp)
         self.second = np.asarray([offsets[b] + graph.output_position(b, var_b) for _, _, b, var_b in pairs],
@@ -46,6 +55,24 @@ class CompatibilityPairs:
         if not self.first.size:
             return math.nan
         return self.norm.norm(read[self.first], read[self.second])
+
+
+class _SweepEntry:
+    """One instance's part of a sweep: its groups, index arrays and connection scales, looked up once."""
+
+    __slots__ = ("inst", "inputs", "buffer", "in_pos", "in_conn", "coupled", "signal_pos", "signal_idx",
+                 "signalled", "outputs", "view", "out_conn", "out_pos", "scale", "offset", "plain")
+
+    def __init__(self, graph: CouplingGraph, name: str, inst, view: np.ndarray):
+        p = graph.ports[name]
+        self.inst, self.inputs, self.buffer = inst, p.inputs, p.input_buffer
+        self.in_pos, self.in_conn, self.coupled = p.in_coupled_pos, p.in_coupled_conn, bool(p.in_coupled_pos.size)
+        self.signal_pos, self.signal_idx = p.in_signal_pos, p.in_signal_idx
+        self.signalled = bool(p.in_signal_pos.size)
+        self.outputs, self.view = p.outputs, view
+        self.out_conn, self.out_pos = p.out_conn, p.out_pos
+        self.scale, self.offset = graph.scale[p.out_conn], graph.offset[p.out_conn]
+        self.plain = bool(p.out_conn.size) and bool(np.all(self.scale == 1.0) and np.all(self.offset == 0.0))
 
 
 class CouplingScheme(ABC):
@@ -83,12 +110,14 @@ class CouplingScheme(ABC):
         self.residual_norm = ResidualNorm(quantities, tolerances, default_tolerance)
         self.acceleration.setup(quantities)
         self.values = np.zeros(graph.size)
-        self.read = np.zeros(graph.output_size)  # every instance's outputs of the last sweep, side by side
+        offsets, size = output_layout(graph)
+        self.read = np.zeros(size)  # every instance's outputs of the last sweep, side by side
         self._reads = []
         for name, inst in zip(self.order, self.instances):
             group = graph.ports[name].outputs
-            start = graph.output_offsets[name]
+            start = offsets[name]
             self._reads.append((name, inst, group, self.read[start:start + (len(group) if group else 0)]))
+        self._plan = [_SweepEntry(graph, name, inst, view) for name, inst, _, view in self._reads]
 
     @property
     def outputs(self) -> dict[str, np.ndarray]:
@@ -106,15 +135,24 @@ class CouplingScheme(ABC):
         c = self.values
         c[self.iterated] = x
         inputs = c if self.reads_latest else c.copy()
-        graph = self.graph
         iterative = self.iterative
-        for name, inst, group, out in self._reads:
-            graph.set_inputs(name, inputs, signals)
+        for e in self._plan:  # CouplingGraph.set_inputs / map_outputs, with everything looked up once
+            if e.inputs is not None:
+                buf = e.buffer
+                if e.coupled:
+                    buf[e.in_pos] = inputs[e.in_conn]
+                if e.signalled:
+                    buf[e.signal_pos] = signals[e.signal_idx]
+                e.inputs.set(buf)
             if advance:
-                inst.do_step(t, h, iterative)
-            if group is not None:
-                group.read_into(out)
-                graph.map_outputs(name, out, c)
+                e.inst.do_step(t, h, iterative)
+            if e.outputs is not None:
+                out = e.view
+                e.outputs.read_into(out)
+                if e.plain:
+                    c[e.out_conn] = out[e.out_pos]
+                elif e.out_conn.size:
+                    c[e.out_conn] = e.scale * out[e.out_pos] + e.offset
         return c
 
     def read_outputs(self) -> np.ndarray:

@@ -1,6 +1,17 @@
-"""Parameter studies: a base scenario and parameters to vary, run case by case on Dask."""
+"""Parameter studies: a base scenario and parameters to vary, run case by case on Dask.
 
-from cosim.sweep.runner import SweepOutcome, run_sweep
-from cosim.sweep.spec import SweepCase, SweepPlan, load_sweep
+Imports are lazy so that registering the `sweep` command keeps `cosim --help` fast.
+"""
 
 __all__ = ["SweepCase", "SweepOutcome", "SweepPlan", "load_sweep", "run_sweep"]
+
+_HOMES = {"SweepCase": "spec", "SweepPlan": "spec", "load_sweep": "spec",
+          "SweepOutcome": "runner", "run_sweep": "runner"}
+
+
+def __getattr__(name: str):
+    if name in _HOMES:
+        import importlib
+
+        return getattr(importlib.import_module(f"cosim.sweep.{_HOMES[name]}"), name)
+    raise AttributeError(f"module 'cosim.sweep' has no attribute {name!r}")

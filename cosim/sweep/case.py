@@ -81,9 +81,11 @@ def execute_case(task: CaseTask, bundle: FmuBundle | None = None) -> dict[str, A
 
     started = time.perf_counter()
     record: dict[str, Any] = {
+        "started_at": time.time(),
         "id": task.id, "parameters": task.parameters, "status": STATUS_FAILED, "completed": False,
         "error": None, "metrics": {}, "daf": {}, "convergence": {},
         "worker": f"{socket.gethostname()}:{os.getpid()}",
+        "fmus": {kind: digest for kind, (digest, _, _) in bundle.files.items()} if bundle else {},
     }
     try:
         if bundle is not None:
@@ -91,14 +93,14 @@ def execute_case(task: CaseTask, bundle: FmuBundle | None = None) -> dict[str, A
         results, scenario = _run(task)
         record["metrics"] = reduce_outputs(results, task.outputs)
         record["convergence"] = dict(results.summary.get("convergence", {}))
-        record["completed"] = True
+        record["daf"] = amplification(results, scenario, task.daf_span)
         unconverged = record["convergence"].get("unconverged_steps") or 0
         if unconverged:
             record["status"] = STATUS_UNCONVERGED
             record["error"] = f"{unconverged} step(s) accepted without convergence (on_nonconvergence = \"warn\")"
         else:
             record["status"] = STATUS_OK
-        record["daf"] = amplification(results, scenario, task.daf_span)
+        record["completed"] = True
     except ConvergenceError as exc:
         record["status"] = STATUS_UNCONVERGED
         record["error"] = f"ConvergenceError: {exc}"
@@ -107,6 +109,7 @@ def execute_case(task: CaseTask, bundle: FmuBundle | None = None) -> dict[str, A
         if not _is_user_error(exc):
             record["traceback"] = traceback.format_exc(limit=8)
     record["wall_time_s"] = time.perf_counter() - started
+    record["finished_at"] = time.time()
     return record
 
 

@@ -43,6 +43,10 @@ def sweep(sweep_file: Path, output_dir: Path | None, scheduler: str | None, n_wo
     counts = ", ".join(f"{n} {status}" for status, n in sorted(outcome.counts().items()))
     click.echo(f"{len(plan.cases)} cases: {counts}; run now: {len(outcome.executed)}, "
                f"found stored: {len(outcome.reused)}")
+    if outcome.stale:
+        click.echo(f"warning: {len(outcome.stale)} stored case(s) were computed with FMUs built from other "
+                   f"sources (the code changed since); delete {outcome.folder / 'cases'} to recompute them",
+                   err=True)
     click.echo(f"table: {outcome.folder / TABLE_PARQUET} and {TABLE_CSV}")
     for path in outcome.plots:
         click.echo(f"plot: {path}")

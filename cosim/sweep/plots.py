@@ -6,7 +6,9 @@ Marked speeds (Yang, Yau & Hsu 1997, Engineering Structures 19(11) 936–944; Fr
   frequency v/d, and its i-th harmonic meets the bridge's first frequency f_1 (EN 1991-2
   §6.4.6.2 writes the same as v_i = n_0 λ_i, λ_i = d/i);
 - cancellation, dotted grey: `v = 2 f_1 L / (2i + 1)`, i = 1, 2, 3 — the crossing time L/v of
-  one load is i + 1/2 periods of mode 1, so the load leaves no first-mode free vibration.
+  one load is i + 1/2 periods of mode 1, so the load leaves no first-mode free vibration;
+- with a harmonic surface irregularity of wavelength l1, dashed green: `v = f_n l1` — the wheels
+  meet one wave per l1 / v seconds, which excites mode n (modes within the speed range).
 d defaults to the first vehicle's front-to-rear axle distance (`[plots] spacing` overrides), L is
 the span of the DAF, f_1 is computed from the bridge's FE model.
 """
@@ -14,12 +16,10 @@ the span of the DAF, f_1 is computed from the bridge's FE model.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
-
 import numpy as np
 
 from cosim.sweep.spec import SEED_KEY, SweepPlan
-from cosim.sweep.statics import cancellation_speeds, resonance_speeds
+from cosim.sweep.statics import cancellation_speeds, irregularity_speeds, resonance_speeds
 
 PLOT_FILE = "sweep_daf_acceleration.png"
 
@@ -31,7 +31,7 @@ def speed_key(plan: SweepPlan) -> str | None:
     return next((k for k in plan.parameter_keys if k.split(".")[-1] == "speed"), None)
 
 
-def write_sweep_plots(table, plan: SweepPlan, folder: str | Path, outputs: Sequence[str]) -> list[Path]:
+def write_sweep_plots(table, plan: SweepPlan, folder: str | Path) -> list[Path]:
     """Write the DAF / acceleration figure; returns the files written (none without a speed key)."""
     key = speed_key(plan)
     if key is None or key not in table.columns:
@@ -58,7 +58,7 @@ def write_sweep_plots(table, plan: SweepPlan, folder: str | Path, outputs: Seque
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
     lo, hi = float(done[key].min()), float(done[key].max())
-    marks = _marks(done, plan)
+    marks = _marks(done, plan, lo, hi)
     for ax in axes[:, 0]:
         for text, v, style in marks:
             if lo <= v <= hi:
@@ -102,7 +102,7 @@ def _curve(ax, rows, key: str, column: str, label: str) -> None:
     ax.plot(speeds[order], mean, marker="o", ms=3, lw=1.2, label=label or None)
 
 
-def _marks(done, plan: SweepPlan) -> list[tuple[str, float, dict]]:
+def _marks(done, plan: SweepPlan, low: float, high: float) -> list[tuple[str, float, dict]]:
     f1 = done["first_frequency"].dropna()
     if f1.empty:
         return []
@@ -115,4 +115,20 @@ def _marks(done, plan: SweepPlan) -> list[tuple[str, float, dict]]:
             marks.append((f"resonance f₁d/{i} = {v:.1f}", v, dict(color="tab:red", lw=1.0, ls="-", alpha=0.7)))
     for i, v in cancellation_speeds(f1, length).items():
         marks.append((f"cancellation 2f₁L/{2 * i + 1} = {v:.1f}", v, dict(color="grey", lw=1.0, ls=":")))
+    wavelength, frequencies = _harmonic_irregularity(plan)
+    if wavelength is not None:
+        for n, v in irregularity_speeds(frequencies, wavelength, low, high).items():
+            marks.append((f"r(x): f{n}·l1 = {v:.1f}", v, dict(color="tab:green", lw=1.0, ls="--")))
     return marks
+
+
+def _harmonic_irregularity(plan: SweepPlan, modes: int = 8):
+    """Wavelength l1 of the first case's harmonic irregularity and the bridge's frequencies (Hz)."""
+    from cosim.scenario.loader import load_scenario
+    from cosim.sweep.statics import BridgeStatics
+
+    scenario = load_scenario(plan.cases[0].document, base_dir=plan.base_dir).cases[0].scenario
+    track = scenario.track
+    if track is None or track.irregularity.kind != "harmonic" or not scenario.bridge.builtin:
+        return None, []
+    return track.irregularity.wavelength, BridgeStatics(scenario).frequencies(modes)

@@ -29,6 +29,7 @@ class SweepOutcome:
     records: list[dict[str, Any]]
     executed: list[str] = field(default_factory=list)   # ids of the cases run this time
     reused: list[str] = field(default_factory=list)     # ids of the cases found stored
+    stale: list[str] = field(default_factory=list)      # reused, but computed from other FMU sources
     plots: list[Path] = field(default_factory=list)
 
     def counts(self) -> dict[str, int]:
@@ -76,13 +77,23 @@ def run_sweep(plan: SweepPlan, output_dir: str | Path | None = None, *, schedule
                     on_record(record)
     ordered = [records[c.id] for c in plan.cases]
     table = write_table(table_rows(ordered, plan.parameter_keys, outputs), folder)
-    outcome = SweepOutcome(folder, table, ordered, executed, reused)
+    outcome = SweepOutcome(folder, table, ordered, executed, reused, _stale(ordered, reused))
     want_plots = plan.spec.plots.enabled if plots is None else plots
     if want_plots:
         from cosim.sweep.plots import write_sweep_plots
 
-        outcome.plots = write_sweep_plots(table, plan, folder, outputs)
+        outcome.plots = write_sweep_plots(table, plan, folder)
     return outcome
+
+
+def _stale(records: list[dict], reused: list[str]) -> list[str]:
+    """Reused cases whose FMUs were built from sources other than today's (a code change)."""
+    from cosim.build import SOURCES, source_hash
+
+    now = {kind: source_hash(source) for kind, source in SOURCES.items()}
+    ids = set(reused)
+    return [r["id"] for r in records if r["id"] in ids
+            and any(now.get(kind) != digest for kind, digest in r.get("fmus", {}).items())]
 
 
 def resolve_outputs(plan: SweepPlan) -> tuple[str, ...]:
@@ -147,7 +158,7 @@ def local_cluster(n_workers: int | None = None):
     from distributed import LocalCluster
 
     return LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                        dashboard_address=None, silence_logs=logging.ERROR)
+                        dashboard_address=":0", silence_logs=logging.ERROR)
 
 
 def _dispatch(client: Any, tasks: list[CaseTask], bundle: FmuBundle, progress: bool):

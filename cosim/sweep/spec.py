@@ -54,10 +54,14 @@ SCALARS = (bool, int, float, str)
 
 
 def _check_value(value: Any) -> Any:
-    """A parameter value: a number, string or boolean, or an array of them (e.g. per-span values)."""
-    items = value if isinstance(value, list) else [value]
-    if not items or not all(isinstance(item, SCALARS) for item in items):
-        raise ValueError(f"expected a number, string, boolean or a non-empty array of them, got {value!r}")
+    """A parameter value: a number, string, boolean, an array of them (e.g. per-span values), or a
+    table of those (it replaces the scenario's table at that key, e.g. a whole `track.ballast`)."""
+    items = list(value.values()) if isinstance(value, dict) else [value]
+    for item in items:
+        elements = item if isinstance(item, list) else [item]
+        if not elements or not all(isinstance(e, SCALARS) for e in elements):
+            raise ValueError("expected a number, string, boolean, a non-empty array of them or a table of "
+                             f"those, got {value!r}")
     return value
 
 

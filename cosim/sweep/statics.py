@@ -78,9 +78,13 @@ class BridgeStatics:
 
         return eta
 
+    def frequencies(self, count: int) -> np.ndarray:
+        """The lowest `count` natural frequencies, Hz (fewer if the mesh has fewer DOFs)."""
+        omega, _ = self.beam.natural_frequencies(min(count, self.beam.n_free))
+        return omega / (2.0 * math.pi)
+
     def first_frequency(self) -> float:
-        omega, _ = self.beam.natural_frequencies(1)
-        return float(omega[0] / (2.0 * math.pi))
+        return float(self.frequencies(1)[0])
 
 
 def static_reference(scenario: Scenario, span: int = 0) -> StaticReference:
@@ -172,6 +176,15 @@ def resonance_speeds(first_frequency: float, spacing: float, orders=(1, 2, 3)) -
     as v_i = n_0 λ_i with λ_i = d / i.
     """
     return {i: first_frequency * spacing / i for i in orders}
+
+
+def irregularity_speeds(frequencies, wavelength: float, low: float, high: float) -> dict[int, float]:
+    """v = f_n l1: a harmonic surface irregularity of wavelength l1 excites mode n at f_n.
+
+    The wheel passes one wave every l1 / v seconds (e.g. Yang, Yau & Wu 2004, "Vehicle-bridge
+    interaction dynamics", ch. on track irregularities). Only speeds within [low, high] are kept.
+    """
+    return {n: f * wavelength for n, f in enumerate(frequencies, start=1) if low <= f * wavelength <= high}
 
 
 def cancellation_speeds(first_frequency: float, span_length: float, orders=(1, 2, 3)) -> dict[int, float]:

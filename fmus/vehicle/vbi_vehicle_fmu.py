@@ -3,6 +3,10 @@
 Setters only store values; the model is built when initialisation ends (or lazily when an output
 is read during initialisation, so a master can iterate the initial force-displacement loop).
 
+All inputs and outputs live in one numpy vector (`_io`); getReal/setReal of inputs and outputs are
+one fancy-indexing call instead of pythonfmu's per-variable getter/setter loop, and the FMU state
+saves and restores that vector with one copy.
+
 No Python exception may leave an FMI call: pythonfmu 0.7 then releases the instance's Python
 objects (cleanPyObject) without forgetting them, and any later call on that instance, freeInstance
 included, touches freed memory. Errors are therefore logged with status error; invalid parameters
@@ -36,7 +40,12 @@ AXLE_DEFAULTS = {
     "tyre_damping": [0.0] * MAX_AXLES,
 }
 STRING_DEFAULTS = {"model": "moving_vehicle", "road_rate_source": "newmark"}
+INPUT_ARRAYS = ("road_w", "road_wdot")
 OUTPUT_ARRAYS = ("contact_force", "wheel_z", "wheel_x")
+# layout of the I/O vector: the input arrays, the output arrays, then the body outputs
+IO_ARRAYS = INPUT_ARRAYS + OUTPUT_ARRAYS
+BODY_START = len(IO_ARRAYS) * MAX_AXLES
+IO_SIZE = BODY_START + len(BODY_OUTPUTS)
 
 
 class VbiVehicle(Fmi2Slave):
@@ -51,10 +60,16 @@ class VbiVehicle(Fmi2Slave):
         self._n_axles = 2
         self._scalars = dict(SCALAR_DEFAULTS)
         self._axles = {name: list(values) for name, values in AXLE_DEFAULTS.items()}
-        self._inputs = np.zeros((2, MAX_AXLES))          # rows road_w, road_wdot
-        self._road_w, self._road_wdot = self._inputs[0], self._inputs[1]
-        self._out = {name: np.zeros(MAX_AXLES) for name in OUTPUT_ARRAYS}
-        self._body = [0.0] * len(BODY_OUTPUTS)
+        self._io = np.zeros(IO_SIZE)
+        arrays = self._io[:BODY_START].reshape(len(IO_ARRAYS), MAX_AXLES)
+        self._inputs = arrays[:2]                         # rows road_w, road_wdot (views)
+        self._road_w, self._road_wdot = arrays[0], arrays[1]
+        self._out = {name: arrays[2 + k] for k, name in enumerate(OUTPUT_ARRAYS)}
+        self._body = self._io[BODY_START:]
+        self._io_position: dict[int, int] = {}           # value reference -> index in _io
+        self._io_inputs: set[int] = set()
+        self._io_index: dict[tuple, tuple[np.ndarray, bool]] = {}  # cached per list of value references
+        self._axle_offsets = np.zeros(MAX_AXLES)
         self._start_time = 0.0
         self._time = 0.0
         self._frozen = None      # parameter snapshot the current model was built from
@@ -87,18 +102,59 @@ class VbiVehicle(Fmi2Slave):
                     setter=lambda v, n=name, i=i: self._set_axle(n, i, v)))
         for name, array in (("road_w", self._road_w), ("road_wdot", self._road_wdot)):
             for i in range(MAX_AXLES):
-                self.register_variable(Real(
-                    f"{name}[{i}]", causality=Fmi2Causality.input,
-                    getter=lambda a=array, i=i: float(a[i]),
-                    setter=lambda v, a=array, i=i: self._set_input(a, i, v)))
+                var = Real(f"{name}[{i}]", causality=Fmi2Causality.input,
+                           getter=lambda a=array, i=i: float(a[i]),
+                           setter=lambda v, a=array, i=i: self._set_input(a, i, v))
+                self.register_variable(var)
+                self._io_position[var.value_reference] = IO_ARRAYS.index(name) * MAX_AXLES + i
+                self._io_inputs.add(var.value_reference)
         for name in OUTPUT_ARRAYS:
             for i in range(MAX_AXLES):
-                self.register_variable(Real(
-                    f"{name}[{i}]", causality=Fmi2Causality.output,
-                    getter=lambda n=name, i=i: self._read_array(n, i)))
+                var = Real(f"{name}[{i}]", causality=Fmi2Causality.output,
+                           getter=lambda n=name, i=i: self._read_array(n, i))
+                self.register_variable(var)
+                self._io_position[var.value_reference] = IO_ARRAYS.index(name) * MAX_AXLES + i
         for k, name in enumerate(BODY_OUTPUTS):
-            self.register_variable(Real(
-                name, causality=Fmi2Causality.output, getter=lambda k=k: self._read_body(k)))
+            var = Real(name, causality=Fmi2Causality.output, getter=lambda k=k: self._read_body(k))
+            self.register_variable(var)
+            self._io_position[var.value_reference] = BODY_START + k
+
+    def _io_lookup(self, vrs) -> tuple[np.ndarray, bool] | None:
+        """(positions in _io, all inputs?) of a list of value references, or None if one is a parameter."""
+        key = tuple(vrs)
+        found = self._io_index.get(key)
+        if found is None:
+            if not all(vr in self._io_position for vr in key):
+                return None
+            found = (np.array([self._io_position[vr] for vr in key], dtype=np.intp),
+                     all(vr in self._io_inputs for vr in key))
+            if len(self._io_index) > 64:
+                self._io_index.clear()
+            self._io_index[key] = found
+        return found
+
+    def get_real(self, vrs):
+        try:
+            found = self._io_lookup(vrs)
+            if found is None:
+                return super().get_real(vrs)
+            if self._stale and not found[1]:
+                self._prepare()
+            return self._io[found[0]].tolist()
+        except Exception as err:  # an escaping exception would corrupt the pythonfmu instance
+            self.log(f"getReal failed: {err!r}", Fmi2Status.error)
+            return [float("nan")] * len(vrs)
+
+    def set_real(self, vrs, values):
+        try:
+            found = self._io_lookup(vrs)
+            if found is None or not found[1]:
+                return super().set_real(vrs, values)
+            self._io[found[0]] = values
+            if not self._initialized:
+                self._stale = True
+        except Exception as err:  # an escaping exception would corrupt the pythonfmu instance
+            self.log(f"setReal failed: {err!r}", Fmi2Status.error)
 
     def _may_change_parameter(self, name: str) -> bool:
         """Parameters are fixed: after initialisation a set is refused (logged) and ignored."""
@@ -168,6 +224,7 @@ class VbiVehicle(Fmi2Slave):
             body_mass=s["body_mass"], body_pitch_inertia=s["body_pitch_inertia"], gravity=s["gravity"],
             **{name: values[:n] for name, values in self._axles.items()})
         motion = PathMotion(s["start_position"], s["speed"], s["acceleration"], self._start_time)
+        self._axle_offsets[:] = self._axles["axle_offset"]
         self._model, self._motion, self._frozen = build_model(params), motion, snapshot
 
     def _build_or_flag(self) -> bool:
@@ -180,7 +237,7 @@ class VbiVehicle(Fmi2Slave):
             self._model = None
             for values in self._out.values():
                 values[:] = np.nan
-            self._body = [np.nan] * len(BODY_OUTPUTS)
+            self._body[:] = np.nan
             return False
         self._error = None
         return True
@@ -196,12 +253,11 @@ class VbiVehicle(Fmi2Slave):
         self._publish()
 
     def _publish(self) -> None:
-        model, n = self._model, self._n_axles
-        self._out["contact_force"][:n] = model.contact_force
-        self._out["wheel_z"][:n] = model.wheel_z
-        x_c = self._motion.centroid(self._time)
-        self._out["wheel_x"][:] = x_c + np.asarray(self._axles["axle_offset"])
-        self._body = model.body
+        model, n, out = self._model, self._n_axles, self._out
+        out["contact_force"][:n] = model.contact_force
+        out["wheel_z"][:n] = model.wheel_z
+        np.add(self._axle_offsets, self._motion.centroid(self._time), out=out["wheel_x"])
+        self._body[:] = model.body
 
     # ---- FMI calls -------------------------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
@@ -233,7 +289,7 @@ class VbiVehicle(Fmi2Slave):
             "parameters": self._frozen if self._initialized and self._model is not None else self._snapshot(),
             "initialized": self._initialized,
             "time": self._time,
-            "inputs": self._inputs.copy(),
+            "io": self._io.copy(),
             "model": self._model.get_state() if self._model is not None and self._initialized else None,
         }
 
@@ -244,12 +300,11 @@ class VbiVehicle(Fmi2Slave):
             self._model = None
         if state["initialized"] and self._model is None:
             self._build_or_flag()
-        np.copyto(self._inputs, state["inputs"])
+        np.copyto(self._io, state["io"])  # inputs and the outputs published from the saved model state
         self._time = state["time"]
         self._initialized = state["initialized"]
         if self._initialized and state["model"] is not None and self._model is not None:
             self._model.set_state(state["model"])
-            self._publish()
             self._stale = False
         else:
             self._stale = True

@@ -1,5 +1,6 @@
 """Physics core of the vehicle FMU: plain numpy, no FMI. Imported as `vbi_vehicle` inside the FMU."""
 
+from .affine_step import AffineStep
 from .kinematics import PathMotion
 from .matrices import axle_arms, body_dofs, suspension_matrices
 from .models import BODY_OUTPUTS, MODEL_CLASSES, MovingForce, MovingMass, MovingVehicle, build_model
@@ -9,7 +10,7 @@ from .road import RoadSequence
 from .statics import equilibrium, static_axle_loads, static_body_displacement, static_spring_compressions
 
 __all__ = [
-    "AXLE_FIELDS", "BODY_OUTPUTS", "MAX_AXLES", "MODELS", "MODEL_CLASSES", "RATE_SOURCES",
+    "AXLE_FIELDS", "AffineStep", "BODY_OUTPUTS", "MAX_AXLES", "MODELS", "MODEL_CLASSES", "RATE_SOURCES",
     "MovingForce", "MovingMass", "MovingVehicle", "NewmarkSolver", "PathMotion", "RoadSequence",
     "VehicleParameters", "axle_arms", "body_dofs", "build_model", "equilibrium",
     "newmark_acceleration", "newmark_velocity", "static_axle_loads", "static_body_displacement",

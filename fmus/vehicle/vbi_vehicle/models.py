@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .affine_step import AffineStep
 from .matrices import axle_arms, body_dofs, suspension_matrices
 from .newmark import NewmarkSolver
 from .parameters import VehicleParameters
@@ -66,6 +67,13 @@ class MovingVehicle:
         nd = nb + n
         self._dofs = np.zeros((3, nd))                 # internal order: rows q, v, a
         self.contact_force = self.static_load.copy()
+        # hot-path shortcuts (same arithmetic, fewer numpy calls on these tiny arrays)
+        self._free = self._dofs[:, :nf]                  # views: rows q, v, a of free and prescribed DOFs
+        self._prescribed = self._dofs[:, nf:]
+        self._rigid_in_order = bool(rigid.all())         # prescribed DOFs are the axles, in axle order
+        self._rigid_mass = bool(np.any(self._rigid_mw != 0.0))
+        self._damped = bool(np.any(self._c != 0.0))
+        self._affine: AffineStep | None = None            # built at the first step
 
     def _tyre_load(self, with_rate: bool = True) -> np.ndarray:
         """Load of the tyre springs/dampers on the free DOFs: k_t w + c_t w' on tyred wheel rows."""
@@ -100,17 +108,35 @@ class MovingVehicle:
         self._update_force()
 
     def step(self, h: float, road_w, road_wdot) -> None:
-        """Advance by h with the road displacement (and rate) under each wheel at t+h."""
+        """Advance by h with the road displacement (and rate) under each wheel at t+h.
+
+        Applies the affine one-step map of `reference_step` (affine_step.py): the same discrete
+        equations, two small matrix products instead of some fifty numpy calls.
+        """
+        if self._affine is None:
+            self._affine = AffineStep(self)
+        self._affine.step(h, road_w, road_wdot)
+
+    def reference_step(self, h: float, road_w, road_wdot) -> None:
+        """The step written out: road sequence, prescribed wheels, Newmark on the free DOFs, forces."""
         road = self.road
         road.advance(h, road_w, road_wdot)
-        nf = self._nf
-        q, v, a = self._dofs
-        rigid = self._rigid_axles
-        q[nf:] = road.w[rigid]
-        v[nf:] = road.wdot[rigid]
-        a[nf:] = road.wddot[rigid]
-        load = self._tyre_load() - self._K_fp @ q[nf:] - self._C_fp @ v[nf:]
-        q[:nf], v[:nf], a[:nf] = self._solver.step(h, q[:nf], v[:nf], a[:nf], load)
+        prescribed = self._prescribed
+        if self._rigid_in_order:
+            prescribed[0] = road.w
+            prescribed[1] = road.wdot
+            prescribed[2] = road.wddot
+        else:
+            rigid = self._rigid_axles
+            prescribed[0] = road.w[rigid]
+            prescribed[1] = road.wdot[rigid]
+            prescribed[2] = road.wddot[rigid]
+        if self._has_tyre:
+            load = self._tyre_load() - self._K_fp @ prescribed[0] - self._C_fp @ prescribed[1]
+        else:  # 0 − K_fp q_p − C_fp v_p, without building the zero tyre load
+            load = np.negative(self._K_fp @ prescribed[0]) - self._C_fp @ prescribed[1]
+        free = self._free
+        self._solver.step_in_place(h, free[0], free[1], free[2], load)
         self._update_force()
 
     def _update_force(self) -> None:
@@ -119,9 +145,11 @@ class MovingVehicle:
         body_q, body_v = q[:nb], v[:nb]
         wheel_q, wheel_v = q[self._axle_dof], v[self._axle_dof]
         extension = self._arms @ body_q - wheel_q
-        extension_rate = self._arms @ body_v - wheel_v
-        force = self.static_load - self._k * extension - self._c * extension_rate
-        if self._has_rigid:
+        force = self.static_load - self._k * extension
+        if self._damped:
+            extension_rate = self._arms @ body_v - wheel_v
+            force -= self._c * extension_rate
+        if self._has_rigid and self._rigid_mass:
             force += self._rigid_mw * a[self._nf:][self._rigid_order]
         if self._has_tyre:
             tyred, road = self._tyred_axles, self.road

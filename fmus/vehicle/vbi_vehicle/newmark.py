@@ -42,6 +42,16 @@ class NewmarkSolver:
             self._factors[h] = inverse
         return inverse
 
+    def step_in_place(self, h: float, q, v, a, load) -> None:
+        """Overwrite (q, v, a) at t with their values at t+h (the arithmetic of `step`)."""
+        c0, c1 = 4.0 / (h * h), 4.0 / h
+        rhs = load + self.m * (c0 * q + c1 * v + a) + self.C @ ((2.0 / h) * q + v)
+        q_new = self.effective_inverse(h) @ rhs
+        a_new = c0 * (q_new - q) - c1 * v - a
+        v += (0.5 * h) * (a + a_new)
+        q[:] = q_new
+        a[:] = a_new
+
     def step(self, h: float, q, v, a, load):
         """Return (q, v, a) at t+h given them at t and the load at t+h."""
         rhs = load + self.m * ((4.0 / (h * h)) * q + (4.0 / h) * v + a) + self.C @ ((2.0 / h) * q + v)

@@ -59,9 +59,10 @@ class RoadSequence:
     def advance(self, h: float, w_new, wdot_new) -> None:
         """Move to t+h with the road displacement (and, for source "input", the rate) at t+h."""
         data = self._data
-        w, wdot = data[0], data[3]
+        w, wdot = self.w, self.wdot
         h = float(h)
-        w_new = np.asarray(w_new, dtype=float)
+        if type(w_new) is not np.ndarray or w_new.dtype != float:
+            w_new = np.asarray(w_new, dtype=float)
         if self._steps is None:
             data[1] = w - h * wdot
             data[2] = w - 2.0 * h * wdot

@@ -1,0 +1,97 @@
+"""The moving-vehicle step as one affine map, identified from `MovingVehicle.reference_step`.
+
+For a given step size (and the two step sizes before it, which the road's backward difference
+uses) the step is linear in the state s = [q, v, a of every DOF, the road history rows] and the
+inputs u = [road_w, road_wdot] at t+h, and the contact force is affine in the new state:
+
+    s+ = T s + U u,        F+ = F_s + G s+.
+
+T, U and G are found once per step-size key by running the reference step on unit states and unit
+inputs (the model is linear: displacements are measured from static equilibrium), then applying the
+map costs two small matrix products instead of some fifty numpy calls on 2-element arrays. The
+reference step stays the physics; tests/test_vehicle_affine_step.py checks the two agree.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class AffineStep:
+    """Steps a MovingVehicle through its affine one-step map (same state arrays, same outputs)."""
+
+    _CACHE_SIZE = 8
+
+    def __init__(self, model):
+        self.model = model
+        self._dofs = model._dofs                 # (3, nd): q, v, a, internal DOF order
+        self._road = model.road._data            # (5, n): w, w_-1, w_-2, w', w''
+        self._n_dofs = self._dofs.size
+        self._n = self._road.shape[1]
+        self._state = np.empty(self._n_dofs + self._road.size)
+        self._inputs = np.zeros(2 * self._n)
+        self._rate_input = model.road.source != "newmark"  # otherwise road_wdot is ignored (may be None)
+        self._maps: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def step(self, h: float, road_w, road_wdot) -> None:
+        """Advance by h with the road displacement (and rate) under each wheel at t+h."""
+        model, road = self.model, self.model.road
+        h = float(h)
+        key = (h, road._steps)
+        maps = self._maps.get(key)
+        if maps is None:
+            maps = self._identify(h)
+            if len(self._maps) >= self._CACHE_SIZE:
+                self._maps.clear()
+            self._maps[key] = maps
+        T, U, G = maps
+        s, u, nd = self._state, self._inputs, self._n_dofs
+        s[:nd] = self._dofs.ravel()
+        s[nd:] = self._road.ravel()
+        u[: self._n] = road_w
+        if self._rate_input:
+            u[self._n:] = road_wdot
+        new = T @ s + U @ u
+        self._dofs.ravel()[:] = new[:nd]
+        self._road.ravel()[:] = new[nd:]
+        previous = road._steps
+        road._steps = (h, previous[0] if previous is not None else h)
+        model.contact_force = model.static_load + G @ new
+
+    def _identify(self, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """T, U, G of the reference step from the current step-size history (state left unchanged)."""
+        model, road = self.model, self.model.road
+        saved = model.get_state()
+        steps = road._steps
+        size, n = self._state.size, self._n
+        T = np.empty((size, size))
+        U = np.empty((size, 2 * n))
+        G = np.empty((n, size))
+        zeros = np.zeros(n)
+        try:
+            for j in range(size):
+                self._set_state(np.eye(1, size, j)[0], steps)
+                model.reference_step(h, zeros, zeros)
+                T[:, j] = self._get_state()
+            for j in range(2 * n):
+                unit = np.eye(1, 2 * n, j)[0]
+                self._set_state(np.zeros(size), steps)
+                model.reference_step(h, unit[:n], unit[n:])
+                U[:, j] = self._get_state()
+            for j in range(size):
+                self._set_state(np.eye(1, size, j)[0], steps)
+                model._update_force()
+                G[:, j] = model.contact_force - model.static_load
+        finally:
+            model.set_state(saved)
+        return T, U, G
+
+    def _set_state(self, s: np.ndarray, steps) -> None:
+        nd = self._n_dofs
+        self._dofs.ravel()[:] = s[:nd]
+        self._road.ravel()[:] = s[nd:]
+        self.model.road._steps = steps
+
+    def _get_state(self) -> np.ndarray:
+        return np.concatenate((self._dofs.ravel(), self._road.ravel()))
+
