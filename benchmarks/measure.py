@@ -21,7 +21,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from cosim.errors import ConvergenceError
+from cosim.errors import ConvergenceError, FmuError
 from cosim.master import CouplingOptions, Master, Tolerance
 from cosim.results import Recorder
 from cosim.scenario.loader import load_scenario
@@ -115,6 +115,8 @@ class CoupledSystem:
                         output += time.perf_counter() - t0
             except ConvergenceError as exc:
                 failure = f"no convergence at step {exc.step} (t = {exc.time:.4g} s) in {exc.iterations} iterations"
+            except FmuError as exc:  # e.g. an unstable explicit coupling feeding non-finite values
+                failure = f"FMU refused step {done + 1}: {str(exc).splitlines()[0][:120]}"
             wall = time.perf_counter() - start
             summary = master.summary()
             m = Measurement(label, done, wall, summary["mean_iterations"], summary["max_iterations"],

@@ -71,8 +71,9 @@ def run_studies(settings: studies.Settings, chosen, out: dict) -> None:
     if "accuracy" in chosen:
         out["accuracy"] = rows = studies.accuracy_per_cost(settings)
         print_table(f"5. Accuracy per cost: peak error of mid-span displacement vs monolithic at dt = "
-                    f"{settings.reference_dt:g} s", rows,
-                    ["coupling", "dt", "steps", "mean_iterations", "wall_s", "peak_error", "summary"])
+                    f"{settings.reference_dt:g} s (Example 2), {settings.heavy_reference_dt:g} s (heavy)", rows,
+                    ["system", "coupling", "dt", "steps", "mean_iterations", "wall_s", "peak_error", "summary",
+                     "failure"])
 
 
 if __name__ == "__main__":

@@ -36,11 +36,14 @@ class Settings:
     accuracy_end: float = 1.910
     accuracy_dts: tuple[float, ...] = (4e-4, 2e-4, 1e-4, 5e-5)
     reference_dt: float = 1.25e-5
+    heavy_accuracy_dts: tuple[float, ...] = (4e-3, 2e-3, 1e-3, 5e-4)
+    heavy_reference_dt: float = 1.25e-4
 
 
 QUICK = Settings(repeats=1, example2_end=0.3, matrix_end=0.15, heavy_end=0.3, tolerances=(1e-6, 1e-10),
                  elements=(20, 200, 2000), cars=((1, 2), (4, 4), (16, 4)), scaling_steps=40,
-                 accuracy_end=0.3, accuracy_dts=(4e-4, 2e-4, 1e-4), reference_dt=2.5e-5)
+                 accuracy_end=0.3, accuracy_dts=(4e-4, 2e-4, 1e-4), reference_dt=2.5e-5,
+                 heavy_accuracy_dts=(4e-3, 2e-3, 1e-3), heavy_reference_dt=2.5e-4)
 
 
 # ------------------------------------------------------------------------------------ 1. vs monolithic
@@ -153,27 +156,39 @@ def scaling(s: Settings) -> list[dict]:
 # ------------------------------------------------------------------------------------ 5. accuracy per cost
 
 def accuracy_per_cost(s: Settings) -> list[dict]:
-    """Peak error of the mid-span displacement vs a fine monolithic reference, against wall time."""
-    ref_doc = systems.example2(end_time=s.accuracy_end, dt=s.reference_dt, front_axle_start=s.front_axle_start)
-    ref = mo.solve(*systems.monolithic_example2(ref_doc))
-    rows = []
+    """Peak error of the mid-span displacement vs a fine monolithic reference, against wall time.
+
+    On Example 2 and on the heavy vehicle on the light bridge (explicit coupling there is a
+    Gauss–Seidel sweep with slope lambda ~ -2.2: its splitting error is amplified every step).
+    """
+    cases = [("Example 2", lambda dt: systems.example2(end_time=s.accuracy_end, dt=dt,
+                                                       front_axle_start=s.front_axle_start),
+              s.accuracy_dts, s.reference_dt),
+             ("heavy on light", lambda dt: systems.heavy_on_light(end_time=s.heavy_end, dt=dt),
+              s.heavy_accuracy_dts, s.heavy_reference_dt)]
     variants = [("explicit GS", dict(iterative=False)),
                 ("iterative GS + IQN-ILS, tol 1e-10", dict(BEST, **tolerance_options(1e-10)))]
-    for dt in s.accuracy_dts:
-        doc = systems.example2(end_time=s.accuracy_end, dt=dt, front_axle_start=s.front_axle_start)
-        system = CoupledSystem(doc)
-        stride = int(round(dt / s.reference_dt))
-        reference = ref.midspan_displacement[::stride, 0]
-        for label, options in variants:
-            m = median_of(s.repeats, lambda: system.run(label, **options))
-            u = m.series["bridge.midspan_displacement[0]"]
-            n = min(len(u), len(reference))
-            error = peak_relative_error(u[:n], reference[:n]) if m.converged and np.all(np.isfinite(u)) else math.inf
-            rows.append(dict(coupling=label, dt=dt, steps=m.steps, wall_s=m.wall, mean_iterations=m.mean_iterations,
-                             peak_error=error, converged=m.converged))
-    for label, _ in variants:
-        ok = [r for r in rows if r["coupling"] == label and r["peak_error"] <= 1e-3]
-        cheapest = min(ok, key=lambda r: r["wall_s"]) if ok else None
-        rows.append(dict(coupling=label, dt=cheapest["dt"] if cheapest else math.nan,
-                         wall_s=cheapest["wall_s"] if cheapest else math.inf, summary="cheapest run with <= 0.1 %"))
+    rows = []
+    for system_name, make, dts, reference_dt in cases:
+        ref = mo.solve(*systems.monolithic_example2(make(reference_dt)))
+        group = []
+        for dt in dts:
+            system = CoupledSystem(make(dt))
+            stride = int(round(dt / reference_dt))
+            reference = ref.midspan_displacement[::stride, 0]
+            for label, options in variants:
+                m = median_of(s.repeats, lambda: system.run(label, **options))
+                u = m.series["bridge.midspan_displacement[0]"]
+                n = min(len(u), len(reference))
+                finite = m.converged and np.all(np.isfinite(u))
+                error = peak_relative_error(u[:n], reference[:n]) if finite else math.inf
+                group.append(dict(system=system_name, coupling=label, dt=dt, steps=m.steps, wall_s=m.wall,
+                                  mean_iterations=m.mean_iterations, peak_error=error, failure=m.failure))
+        for label, _ in variants:
+            ok = [r for r in group if r["coupling"] == label and r["peak_error"] <= 1e-3]
+            cheapest = min(ok, key=lambda r: r["wall_s"]) if ok else None
+            group.append(dict(system=system_name, coupling=label, dt=cheapest["dt"] if cheapest else math.nan,
+                              wall_s=cheapest["wall_s"] if cheapest else math.inf,
+                              summary="cheapest run with <= 0.1 %" if cheapest else "never within 0.1 %"))
+        rows += group
     return rows

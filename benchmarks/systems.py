@@ -107,7 +107,8 @@ def train(n_cars: int, axles: list[float] | None = None, n_elements: int = 200, 
 
 
 def monolithic_example2(doc: dict):
-    """(beam, vehicles, track, dt, end_time) of benchmarks/monolithic.py for an `example2` dict."""
+    """(beam, vehicles, track, dt, end_time) of benchmarks/monolithic.py for an `example2` or
+    `heavy_on_light` dict (one builtin vehicle, rigid contact, harmonic or no irregularity)."""
     import monolithic as mo
 
     b = doc["bridge"]["parameters"]
@@ -120,10 +121,11 @@ def monolithic_example2(doc: dict):
                          (p["suspension_damping"],) * n, (p["wheel_mass"],) * n,
                          start_position=v["front_axle_start"] - offsets[0], speed=v["speed"],
                          model=p.get("model", "moving_vehicle"), gravity=p["gravity"])
-    irr = doc["track"]["irregularity"]
-    ballast = doc["track"]["ballast"]
+    irr = doc["track"].get("irregularity", {"kind": "none"})
+    ballast = doc["track"].get("ballast", {"kind": "rigid"})
     kb = ballast["stiffness"] if ballast["kind"] == "constant" else np.inf
-    track = mo.Track(mo.Harmonic(irr["amplitude"], irr["wavelength"]), kb)
+    profile = mo.Harmonic(irr["amplitude"], irr["wavelength"]) if irr["kind"] == "harmonic" else mo.Smooth()
+    track = mo.Track(profile, kb)
     return beam, [vehicle], track, doc["simulation"]["dt"], doc["simulation"]["end_time"]
 
 

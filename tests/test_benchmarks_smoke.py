@@ -20,6 +20,7 @@ TINY = studies.Settings(
     repeats=1, front_axle_start=-1.0, example2_end=0.03, matrix_front=-1.0, matrix_end=0.02, heavy_end=0.02,
     tolerances=(1e-8,), elements=(20, 40), cars=((1, 2), (2, 4)), scaling_steps=5,
     accuracy_end=0.04, accuracy_dts=(4e-4, 2e-4), reference_dt=1e-4,
+    heavy_accuracy_dts=(4e-3, 2e-3), heavy_reference_dt=1e-3,
 )
 
 
@@ -75,10 +76,12 @@ def test_scaling_rows(results):
 
 
 def test_accuracy_per_cost_rows(results):
-    rows = [r for r in results["accuracy"] if "summary" not in r]
+    rows = [r for r in results["accuracy"] if "summary" not in r and r["system"] == "Example 2"]
     assert [(r["coupling"].split()[0], r["dt"]) for r in rows] == [
         ("explicit", 4e-4), ("iterative", 4e-4), ("explicit", 2e-4), ("iterative", 2e-4)]
     iterative = [r["peak_error"] for r in rows if r["coupling"].startswith("iterative")]
     assert all(0 < e < 1 for e in iterative)
     assert iterative[1] < iterative[0]  # Newmark on both sides: the error falls with dt
-    assert len(results["accuracy"]) == len(rows) + 2
+    heavy = [r for r in results["accuracy"] if r["system"] == "heavy on light"]
+    assert len(heavy) == 2 * 2 + 2 and len(results["accuracy"]) == len(rows) + 2 + len(heavy)
+    assert all(isinstance(r["peak_error"], float) or r["peak_error"] == "inf" for r in heavy if "summary" not in r)

@@ -1,7 +1,7 @@
 """Every acceleration strategy on the project's own FMUs (issue 4): the paper's Example 2 with
 ballast, and a heavy moving mass on a light, flexible bridge where plain Gauss–Seidel fails.
 
-Bounds on the mean iterations per step are the measured values (Example 2, 0.6 s, all steps:
+Bounds on the mean iterations per step are the measured values (Example 2 to 0.4 s, all steps:
 constant ω = 0.5 27.3, Aitken 3.4, IQN-ILS 2.2, Jacobi IQN-ILS 2.2, at the scenario's
 tolerances, 1e-14 m and 1e-12 m) with a margin of
 about one iteration; they guard against a strategy silently degrading.
