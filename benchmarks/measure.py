@@ -105,18 +105,20 @@ class CoupledSystem:
             done = 0
             start = time.perf_counter()
             try:
-                for k in range(1, n + 1):
-                    stats = master.step()
-                    done = k
-                    if recorder is not None:
-                        t0 = time.perf_counter()
-                        recorder.log_step(stats)
-                        recorder.sample(k, master.time)
-                        output += time.perf_counter() - t0
+                # a diverging (explicit) run overflows inside the FMUs: it is reported, not warned about
+                with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                    for k in range(1, n + 1):
+                        stats = master.step()
+                        done = k
+                        if recorder is not None:
+                            t0 = time.perf_counter()
+                            recorder.log_step(stats)
+                            recorder.sample(k, master.time)
+                            output += time.perf_counter() - t0
             except ConvergenceError as exc:
                 failure = f"no convergence at step {exc.step} (t = {exc.time:.4g} s) in {exc.iterations} iterations"
             except FmuError as exc:  # e.g. an unstable explicit coupling feeding non-finite values
-                failure = f"FMU refused step {done + 1}: {str(exc).splitlines()[0][:120]}"
+                failure = f"FMU refused step {done + 1}: {str(exc).splitlines()[0].split(': ', 1)[-1][:100]}"
             wall = time.perf_counter() - start
             summary = master.summary()
             m = Measurement(label, done, wall, summary["mean_iterations"], summary["max_iterations"],

@@ -36,8 +36,8 @@ class Settings:
     accuracy_end: float = 1.910
     accuracy_dts: tuple[float, ...] = (4e-4, 2e-4, 1e-4, 5e-5)
     reference_dt: float = 1.25e-5
-    heavy_accuracy_dts: tuple[float, ...] = (4e-3, 2e-3, 1e-3, 5e-4)
-    heavy_reference_dt: float = 1.25e-4
+    heavy_accuracy_dts: tuple[float, ...] = (4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4, 1.25e-4)
+    heavy_reference_dt: float = 3.125e-5
 
 
 QUICK = Settings(repeats=1, example2_end=0.3, matrix_end=0.15, heavy_end=0.3, tolerances=(1e-6, 1e-10),
