@@ -216,6 +216,11 @@ def _console():
     return Console() if sys.stdout.isatty() else Console(width=160)
 
 
+from cosim.sweep.cli import sweep  # noqa: E402  (imports only click: `cosim --help` stays fast)
+
+cosim.add_command(sweep)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Entry point: run the click group, turning user errors into one message and exit status 2."""
     from cosim.errors import CosimError

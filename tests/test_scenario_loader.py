@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import math
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -58,6 +59,7 @@ BAD = [
     ({"bridge__parameters__n_spans": 1}, "bridge.parameters.n_spans", "unknown key"),
     ({"outputs": {}}, "outputs", "unknown key; expected one of: schema_version"),
     ({"schema_version": 2}, "schema_version", "expected 1"),
+    ({"bridge__parameters__n_elements": 21}, "bridge.parameters.n_elements", "expected an even number"),
     ({"vehicle__0__speed": "fast"}, "vehicle[0].speed", "expected a number"),
     ({"vehicle__0__axle_offsets": [0.0, 2.0]}, "vehicle[0].axle_offsets", "strictly decreasing"),
     ({"vehicle__0__front_axle_start": DELETE}, "vehicle[0].front_axle_start", "required key missing"),
@@ -240,3 +242,8 @@ def test_kinematics_closed_form():
     assert math.isinf(kin.time_axle_at(1, 20.0))
     accelerating = AxleKinematics(0.0, [0.0], speed=0.0, acceleration=2.0, start_time=1.0)
     assert accelerating.time_to_travel(4.0) == pytest.approx(3.0)
+
+
+def test_a_sweep_document_is_pointed_to_cosim_sweep():
+    sweep = Path(__file__).resolve().parent.parent / "scenarios" / "sweep_example2_speeds.toml"
+    assert error_of(sweep).endswith(f"run it with `cosim sweep {sweep}`")

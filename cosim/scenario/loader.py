@@ -76,6 +76,9 @@ def load_scenario(source: str | Path | dict, base_dir: str | Path | None = None)
     if not title and not isinstance(source, dict):
         title = Path(source).stem
 
+    if "sweep" in raw and not isinstance(source, dict):
+        raise ScenarioError(f"{label}: this is a sweep document (it has a [sweep] table); run it with "
+                            f"`cosim sweep {label}`")
     raw_cases = raw.pop("case", None)
     if raw_cases is None:
         scenario = _validate(raw, base, label)

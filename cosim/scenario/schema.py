@@ -165,8 +165,9 @@ class BuiltinBridgeParameters(Strict):
         n = len(self.span_length)
         _per_span(self.EI, n, "EI")
         _per_span(self.mass_per_length, n, "mass_per_length")
-        if self.mesh_file is None and self.n_elements < 2 * n:
-            raise ValueError(f"n_elements: expected at least 2 per span ({2 * n}), got {self.n_elements}")
+        if self.mesh_file is None and (self.n_elements < 2 * n or self.n_elements % 2):
+            raise ValueError(f"n_elements: expected an even number, at least 2 per span ({2 * n}), so that "
+                             f"every mid-span is a node; got {self.n_elements}")
         return self
 
     @property

@@ -12,7 +12,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from .beam import Beam
-from .contact import BeamProbe
+from .contact import BeamProbe, ProbeRows
 from .damping import rayleigh_coefficients
 from .newmark import NewmarkAverageAcceleration
 from .track import Track
@@ -45,7 +45,9 @@ class BridgeModel:
 
     The effective matrix is factorised when first stepped with a step size and never again for
     moving loads; `get_state`/`set_state` copy arrays (bit-identical continuation). After each
-    call `outputs` holds new arrays; the maxima are updated in place.
+    call `outputs` holds new arrays (views of the new `midspan` block, rows displacement,
+    acceleration, moment, velocity); the maxima (`maxima`, rows displacement, acceleration,
+    moment) are updated in place.
     """
 
     def __init__(self, beam: Beam, track: Track | None = None,
@@ -65,10 +67,16 @@ class BridgeModel:
         self.x_prev = self.force_prev = None
         self.outputs: Outputs | None = None
         n_spans = len(midspans)
-        self.max_displacement = np.zeros(n_spans)
-        self.max_acceleration = np.zeros(n_spans)
-        self.max_moment = np.zeros(n_spans)
-        self._sampled_x: np.ndarray | None = None
+        # running maxima of |displacement|, |acceleration|, |moment| per span, updated in one call
+        self.maxima = np.zeros((3, n_spans))
+        self.max_displacement, self.max_acceleration, self.max_moment = self.maxima
+        # mid-span displacement, acceleration, moment and velocity per span after the last call
+        self.midspan = np.zeros((4, n_spans))
+        self._contact = None  # w, its slope and ẇ per contact after the last call
+        self._previous = None
+        self._midspan_rows = self._fixed_probe_table()
+        self._probe_dofs = self._probe_weights = None  # contact rows + midspan rows, see _sample
+        self._sampled_x: bytes | None = None  # bytes of the positions sampled last
 
     def _rayleigh(self, ratios, modes) -> tuple[float, float]:
         ratios = tuple(float(z) for z in ratios)
@@ -85,7 +93,7 @@ class BridgeModel:
         if initial_state not in INITIAL_STATES:
             raise ValueError(f"initial_state must be one of {INITIAL_STATES}, got {initial_state!r}")
         x, force = self._inputs(x, force)
-        self.x_prev, self.force_prev = x.copy(), force.copy()
+        self._set_previous(np.vstack((x, force)))
         self._sample(x)
         load = self._load(force)
         self.v[:] = 0.0
@@ -96,9 +104,7 @@ class BridgeModel:
             self.u[:] = 0.0
             self.a[:] = self.integrator.acceleration(self.u, self.v, load)
         self.outputs = self._outputs(force, np.zeros_like(x), np.zeros_like(force))
-        self.max_displacement[:] = 0.0
-        self.max_acceleration[:] = 0.0
-        self.max_moment[:] = 0.0
+        self.maxima[:] = 0.0
         self._update_maxima()
         return self.outputs
 
@@ -117,73 +123,125 @@ class BridgeModel:
         x_rate = (x - self.x_prev) / h
         force_rate = (force - self.force_prev) / h
         self.outputs = self._outputs(force, x_rate, force_rate)
-        np.copyto(self.x_prev, x)
+        np.copyto(self.x_prev, x)  # views of self._previous
         np.copyto(self.force_prev, force)
         self._update_maxima()
         return self.outputs
 
     def get_state(self) -> dict:
+        """Copies of the motion, the last inputs, the output arrays and the maxima (five arrays)."""
+        copy = lambda array: None if array is None else array.copy()
         return {
             "motion": self.motion.copy(),
-            "x_prev": None if self.x_prev is None else self.x_prev.copy(),
-            "force_prev": None if self.force_prev is None else self.force_prev.copy(),
-            "outputs": None if self.outputs is None else self.outputs.as_dict(),
-            "max": np.concatenate((self.max_displacement, self.max_acceleration, self.max_moment)),
+            "previous": copy(self._previous),  # [x, F] of the last call
+            "contact": None if self.outputs is None else self._contact.copy(),
+            "midspan": None if self.outputs is None else self.midspan.copy(),
+            "max": self.maxima.copy(),
         }
 
     def set_state(self, state: dict) -> None:
         """Restore a `get_state()` snapshot by copying it in (the snapshot stays valid for reuse)."""
         np.copyto(self.motion, state["motion"])  # in place: u, v, a are views of it
-        copy = lambda array: None if array is None else array.copy()
-        self.x_prev, self.force_prev = copy(state["x_prev"]), copy(state["force_prev"])
-        outputs = state["outputs"]
-        self.outputs = None if outputs is None else Outputs(**{k: v.copy() for k, v in outputs.items()})
-        n = len(self.max_displacement)
-        maxima = state["max"]
-        np.copyto(self.max_displacement, maxima[:n])
-        np.copyto(self.max_acceleration, maxima[n:2 * n])
-        np.copyto(self.max_moment, maxima[2 * n:])
+        previous = state["previous"]
+        self._set_previous(None if previous is None else previous.copy())
+        if state["contact"] is None:
+            self.outputs = None
+        else:
+            self.outputs = self._outputs_of(state["contact"].copy(), state["midspan"].copy())
+        np.copyto(self.maxima, state["max"])
+
+    def _set_previous(self, previous: np.ndarray | None) -> None:
+        """Hold the last inputs as one (2, n) array; x_prev and force_prev are its rows."""
+        self._previous = previous
+        self.x_prev, self.force_prev = (None, None) if previous is None else previous
 
     # internals
 
     @staticmethod
     def _inputs(x, force) -> tuple[np.ndarray, np.ndarray]:
-        x = np.asarray(x, dtype=float)
-        force = np.asarray(force, dtype=float)
+        if type(x) is not np.ndarray or x.dtype != np.float64:
+            x = np.asarray(x, dtype=float)
+        if type(force) is not np.ndarray or force.dtype != np.float64:
+            force = np.asarray(force, dtype=float)
         if x.ndim != 1 or x.shape != force.shape:
             raise ValueError("contact positions and forces must be 1D arrays of the same length")
         return x, force
 
     def _sample(self, x: np.ndarray) -> None:
         """Probe rows and track values at the contacts, reused while the positions do not change."""
-        if self._sampled_x is None or not np.array_equal(self._sampled_x, x):
-            self._value_rows, self._slope_rows = self.probe.value_and_slope(x)
-            self._surface = self.track.surface(x)
-            self._sampled_x = x.copy()
+        key = x.tobytes()  # cheaper than comparing arrays; equal bytes are equal positions
+        if key != self._sampled_x:
+            self._value_rows, slope_rows = self.probe.value_and_slope(x)
+            self._contact_probe_table(self._value_rows, slope_rows)
+            surface = self._surface_table
+            surface[0, 0], surface[0, 1], surface[1, 0], surface[1, 1] = self.track.surface(x)
+            self._sampled_x = key
 
     def _load(self, force: np.ndarray) -> np.ndarray:
         """Nodal loads −Σ F_i N(x_i)ᵀ at the sampled positions (a compressive force pushes down)."""
         return -self._value_rows.spread(force, self.beam.n_free)
 
+    def _fixed_probe_table(self) -> tuple[np.ndarray, np.ndarray]:
+        """Rows of the mid-span outputs over the flat motion [u, u̇, ü], padded to 8 entries.
+
+        Order: displacement, acceleration, moment, velocity (the first three are the maxima).
+        Padding entries have weight 0 and point at DOF 0.
+        """
+        n, mid, moment = self.beam.n_free, self._mid_rows, self._moment_rows
+        n_spans = len(mid.dofs)
+        dofs = np.zeros((4, n_spans, 8), dtype=np.intp)
+        weights = np.zeros((4, n_spans, 8))
+        for row, offset in ((0, 0), (1, 2 * n), (3, n)):
+            dofs[row, :, :4] = mid.dofs + offset
+            weights[row, :, :4] = mid.weights
+        dofs[2], weights[2] = moment.dofs, moment.weights
+        return dofs.reshape(-1, 8), weights.reshape(-1, 8)
+
+    def _contact_probe_table(self, value: ProbeRows, slope: ProbeRows) -> None:
+        """Put the contact rows (deflection, slope over u; deflection rate over u̇) before the
+        mid-span rows, so that one gather and one product evaluate every output row."""
+        n_c = len(value.dofs)
+        if self._probe_dofs is None or len(self._probe_dofs) != 3 * n_c + len(self._midspan_rows[0]):
+            fixed_dofs, fixed_weights = self._midspan_rows
+            self._probe_dofs = np.vstack((np.zeros((3 * n_c, 8), dtype=np.intp), fixed_dofs))
+            self._probe_weights = np.vstack((np.zeros((3 * n_c, 8)), fixed_weights))
+            self._surface_table = np.empty((2, 2, n_c))
+        dofs, weights = self._probe_dofs, self._probe_weights
+        dofs[:n_c, :4] = value.dofs
+        dofs[n_c:2 * n_c, :4] = slope.dofs
+        np.add(value.dofs, self.beam.n_free, out=dofs[2 * n_c:3 * n_c, :4])
+        weights[:n_c, :4] = value.weights
+        weights[n_c:2 * n_c, :4] = slope.weights
+        weights[2 * n_c:3 * n_c, :4] = value.weights
+
     def _outputs(self, force, x_rate, force_rate) -> Outputs:
-        """Outputs of the current motion at the sampled contact positions."""
-        r, r_slope, compliance, compliance_slope = self._surface
-        deflection, deflection_rate = self._value_rows.apply(self.motion[:2])
-        w = deflection + r - force * compliance
-        slope = self._slope_rows.apply(self.u) + r_slope - force * compliance_slope
-        wdot = deflection_rate + x_rate * slope - force_rate * compliance
-        midspan = self._mid_rows.apply(self.motion)
+        """Outputs of the current motion at the sampled contact positions.
+
+        w = N u + r − F c and its slope N' u + r' − F c' (c = 1/k_b), ẇ = N u̇ + ẋ w' − Ḟ c.
+        """
+        n_c = len(force)
+        rows = np.einsum("rk,rk->r", self._probe_weights, self.motion.ravel().take(self._probe_dofs))
+        probed = rows[:3 * n_c].reshape(3, n_c)  # N u, N' u, N u̇
+        surface = self._surface_table  # [[r, r'], [c, c']]
+        contact = np.empty((3, n_c))  # w, w', ẇ
+        np.add(probed[:2], surface[0], out=contact[:2])
+        contact[:2] -= force * surface[1]
+        wdot = np.multiply(x_rate, contact[1], out=contact[2])
+        wdot += probed[2]
+        wdot -= force_rate * surface[1, 0]
+        return self._outputs_of(contact, rows[3 * n_c:].reshape(4, -1))
+
+    def _outputs_of(self, contact: np.ndarray, midspan: np.ndarray) -> Outputs:
+        """Outputs as views of the contact rows (w, w', ẇ) and mid-span rows (see `midspan`)."""
+        self._contact, self.midspan = contact, midspan
         return Outputs(
-            contact_w=w,
-            contact_wdot=wdot,
+            contact_w=contact[0],
+            contact_wdot=contact[2],
             midspan_displacement=midspan[0],
-            midspan_velocity=midspan[1],
-            midspan_acceleration=midspan[2],
-            midspan_moment=self._moment_rows.apply(self.u),
+            midspan_velocity=midspan[3],
+            midspan_acceleration=midspan[1],
+            midspan_moment=midspan[2],
         )
 
     def _update_maxima(self) -> None:
-        out = self.outputs
-        np.maximum(self.max_displacement, np.abs(out.midspan_displacement), out=self.max_displacement)
-        np.maximum(self.max_acceleration, np.abs(out.midspan_acceleration), out=self.max_acceleration)
-        np.maximum(self.max_moment, np.abs(out.midspan_moment), out=self.max_moment)
+        np.maximum(self.maxima, np.abs(self.midspan[:3]), out=self.maxima)

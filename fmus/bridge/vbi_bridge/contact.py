@@ -18,6 +18,8 @@ _VALUE = np.array([[1, 0, 0, 0], [0, 1, 0, 0], [-3, -2, 3, -1], [2, 1, -2, 1]], 
 _SLOPE = np.array([[0, 1, 0, 0], [-6, -4, 6, -2], [6, 3, -6, 3]], dtype=float)  # d/dξ, rows [1, ξ, ξ²]
 _CURVATURE = np.array([[-6, -4, 6, -2], [12, 6, -12, 6]], dtype=float)  # d²/dξ², rows [1, ξ]
 _COEFFICIENTS = (_VALUE, _SLOPE, _CURVATURE)
+# value and slope weights of a contact from one product [1, ξ, ξ², ξ³] @ (4, 8); the ξ³ row of the slope is 0
+_VALUE_AND_SLOPE = np.hstack((_VALUE, np.vstack((_SLOPE, np.zeros(4)))))
 
 
 @dataclass(frozen=True)
@@ -52,13 +54,15 @@ class BeamProbe:
         # x-derivative d^k/dx^k = l^-k d^k/dξ^k; rotation columns carry one factor l; fixed DOFs 0
         self.scale = [np.stack([lengths**-k, lengths ** (1 - k), lengths**-k, lengths ** (1 - k)], axis=1) * free
                       for k in range(3)]
+        self._value_and_slope_scale = np.hstack((self.scale[0], self.scale[1]))  # (n_el, 8), taken per step
+        self._first_node, self._last_node = float(self.nodes[0]), float(self.nodes[-1])
 
     def locate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Element index, local coordinate ξ (0 off the bridge) and on-bridge factor (1.0 or 0.0) of every x."""
-        nodes = self.nodes
         element = np.searchsorted(self._inner_nodes, x, side="right")
-        on_bridge = ((x >= nodes[0]) & (x <= nodes[-1])).astype(float)
-        xi = (x - nodes[element]) / self.lengths[element]
+        on_bridge = ((x >= self._first_node) & (x <= self._last_node)).astype(float)
+        xi = np.subtract(x, self.nodes.take(element))
+        xi /= self.lengths.take(element)
         xi *= on_bridge
         return element, xi, on_bridge
 
@@ -67,8 +71,21 @@ class BeamProbe:
         return self._rows(*self.locate(np.asarray(x, dtype=float)), (derivative,))[0]
 
     def value_and_slope(self, x: np.ndarray) -> tuple[ProbeRows, ProbeRows]:
-        """Deflection and slope rows at the same points (the contacts), located once."""
-        return self._rows(*self.locate(x), (0, 1))
+        """Deflection and slope rows at the same points (the contacts), located once.
+
+        Called every time the contacts move, so both sets of weights come from one product and
+        one scale lookup (same values as `rows(x, 0)` and `rows(x, 1)`).
+        """
+        element, xi, on_bridge = self.locate(x)
+        powers = np.empty((len(xi), 4))
+        powers[:, 0] = 1.0
+        powers[:, 1:] = xi[:, None]
+        np.cumprod(powers, axis=1, out=powers)  # 1, ξ, ξ·ξ, ξ·ξ·ξ as in _rows
+        weights = np.dot(powers, _VALUE_AND_SLOPE)
+        weights *= self._value_and_slope_scale.take(element, axis=0)
+        weights *= on_bridge[:, None]
+        dofs = self.dofs.take(element, axis=0)
+        return ProbeRows(dofs, weights[:, :4]), ProbeRows(dofs, weights[:, 4:])
 
     def _rows(self, element, xi, on_bridge, derivatives) -> list[ProbeRows]:
         powers = np.empty((len(xi), 4))

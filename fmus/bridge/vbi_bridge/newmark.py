@@ -45,6 +45,7 @@ class NewmarkAverageAcceleration:
         self.factorizations = 0  # counts effective-matrix factorisations (never per load change)
         self._stiffness_factor: BandedCholesky | None = None
         self._mass_factor: BandedCholesky | None = None
+        self._work_arrays: np.ndarray | None = None
 
     def effective_factor(self, h: float) -> BandedCholesky:
         factor = self._factors.get(h)
@@ -79,20 +80,42 @@ class NewmarkAverageAcceleration:
         return self.alpha * self.mass.matvec(v) + self.beta * self.stiffness.matvec(v)
 
     def step(self, u: np.ndarray, v: np.ndarray, a: np.ndarray, load: np.ndarray, h: float) -> None:
-        """Advance (u, v, a) from t to t + h in place; `load` is p(t + h)."""
+        """Advance (u, v, a) from t to t + h in place; `load` is p(t + h).
+
+        Work arrays are kept between steps (this runs in every coupling iteration); the operations
+        and their order are those of the formulas in the comments, so results do not depend on it.
+        """
         factor = self.effective_factor(h)
         c0, c1 = 4.0 / h**2, 4.0 / h
-        inertia = c0 * u + c1 * v + a
-        rhs = load.copy()
+        inertia, c1v, rhs = self._work(len(u))
+        # inertia = c0 u + c1 v + a
+        np.multiply(u, c0, out=inertia)
+        np.multiply(v, c1, out=c1v)
+        inertia += c1v
+        inertia += a
         if self.damped:
             # C (2/h u + v) = α M (2/h u + v) + β K (2/h u + v)
             damping_arg = (2.0 / h) * u + v
-            rhs += self.mass.matvec(inertia + self.alpha * damping_arg)
+            np.add(load, self.mass.matvec(inertia + self.alpha * damping_arg), out=rhs)
             rhs += self.stiffness.matvec(self.beta * damping_arg)
         else:
-            rhs += self.mass.matvec(inertia)
+            np.add(load, self.mass.matvec(inertia), out=rhs)  # load + M inertia
         u_new = factor.solve(rhs)
-        a_new = c0 * (u_new - u) - c1 * v - a
-        v += 0.5 * h * (a + a_new)
+        # a_new = c0 (u_new − u) − c1 v − a, into the inertia array (no longer needed)
+        a_new = np.subtract(u_new, u, out=inertia)
+        a_new *= c0
+        a_new -= c1v
+        a_new -= a
+        # v += h/2 (a + a_new)
+        half_step = np.add(a, a_new, out=c1v)
+        half_step *= 0.5 * h
+        v += half_step
         u[:] = u_new
         a[:] = a_new
+
+    def _work(self, n: int) -> np.ndarray:
+        """Three work vectors of length n, allocated once."""
+        work = self._work_arrays
+        if work is None or work.shape[1] != n:
+            work = self._work_arrays = np.empty((3, n))
+        return work
