@@ -11,6 +11,7 @@ import math
 import os
 import socket
 import tempfile
+import threading
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -73,6 +74,25 @@ class CaseTask:
     outputs: tuple[str, ...]          # result columns reduced to max |.| and r.m.s.
     daf_span: int = 0
     series_dir: str | None = None     # keep the case's own result files here (None: memory only)
+
+
+def prime_worker(bundle: FmuBundle | None = None) -> bool:
+    """Install the FMUs and load each of our FMUs once in this worker's main thread.
+
+    `Client.run` calls this on every worker's event-loop (main) thread before any case. pythonfmu
+    remembers the thread of a library's first instantiation and its exit-time finaliser uses it:
+    when that was a Dask task thread, long gone at exit, glibc aborts the worker process with a
+    corrupted heap (measured: 5 of 5 exits; 0 of 5 after priming in the main thread). Returns
+    whether it ran in the main thread.
+    """
+    from cosim.build import build_fmu
+    from cosim.fmu import FmuInstance
+
+    if bundle is not None:
+        bundle.install()
+    for kind in (bundle.files if bundle is not None else ("bridge", "vehicle")):
+        FmuInstance.load(build_fmu(kind), f"prime-{kind}-{os.getpid()}").terminate()
+    return threading.current_thread() is threading.main_thread()
 
 
 def execute_case(task: CaseTask, bundle: FmuBundle | None = None) -> dict[str, Any]:

@@ -7,15 +7,18 @@ arrives; cases already stored (completed runs) are not run again.
 
 from __future__ import annotations
 
+import logging
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
 from cosim.errors import ScenarioError
-from cosim.sweep.case import FmuBundle, CaseTask, execute_case
+from cosim.sweep.case import CaseTask, FmuBundle, execute_case, prime_worker
 from cosim.sweep.spec import SweepPlan
 from cosim.sweep.store import CaseStore, reusable, table_rows, write_table
+
+log = logging.getLogger("cosim.sweep")
 
 DEFAULT_OUTPUTS = ("midspan_displacement", "midspan_acceleration")   # per span, plus the summary's body quantities
 
@@ -165,6 +168,9 @@ def _dispatch(client: Any, tasks: list[CaseTask], bundle: FmuBundle, progress: b
     """Submit every task; yield each record as its case finishes (a lost worker becomes a failed record)."""
     from distributed import as_completed
 
+    primed = client.run(prime_worker, bundle)
+    if not all(primed.values()):
+        log.warning("some workers could not load our FMUs in their main thread: %s", primed)
     shared = client.scatter(bundle, broadcast=True)
     futures = {client.submit(execute_case, task, shared, pure=False): task for task in tasks}
     bar, job = _progress(progress, len(tasks))

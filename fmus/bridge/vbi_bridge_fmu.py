@@ -1,7 +1,9 @@
 """FMI 2.0 co-simulation wrapper of the bridge model (`vbi_bridge`), built with pythonfmu.
 
 Variables are those of docs/interface.md. Every Real lives in one numpy vector indexed by value
-reference, so getReal/setReal are one fancy-indexing operation. Parameters are only stored when
+reference, so getReal/setReal are one fancy-indexing operation (the index array and its checks are
+cached per list of value references: a master repeats the same lists every step), and doStep
+moves the inputs and outputs of the contacts and spans in use with precomputed index arrays. Parameters are only stored when
 set; the model is built when initialisation needs it (outputs read in initialisation mode, or
 exit_initialization_mode), and rebuilt only if a parameter changed. FMU states are array copies
 (pickled when serialised) and restoring one never rebuilds the model unless its parameters differ.
@@ -103,6 +105,8 @@ class VbiBridge(Fmi2Slave):
         self._model_parameters: BridgeParameters | None = None
         self._outputs_stale = True
         self._error: str | None = None  # why the model cannot run (invalid parameters)
+        self._index_cache: dict[tuple, tuple] = {}  # value references -> (index, checks), see _lookup
+        self._layout: tuple | None = None  # positions of the model's inputs and outputs, see _lay_out
 
     # registration
 
@@ -156,9 +160,9 @@ class VbiBridge(Fmi2Slave):
         try:
             if self._phase == INITIALIZING and self._outputs_stale:
                 self._initialize_model()
-            index = np.asarray(vrs, dtype=np.intp)
-            wrong = ~self._is_real[index]
-            if wrong.any():
+            index, all_real, _, _ = self._lookup(vrs)
+            if not all_real:
+                wrong = ~self._is_real[index]
                 self._log_error(f"getReal: {self._names(index[wrong])} are not Real variables")
             return self._reals[index].tolist()  # NaN in the slots of other types
         except Exception as err:
@@ -167,9 +171,28 @@ class VbiBridge(Fmi2Slave):
 
     def set_real(self, vrs, values):
         try:
+            if self._phase == STEPPING:
+                index, _, all_inputs, _ = self._lookup(vrs)
+                if all_inputs:  # the master's path during stepping: no checks left to do
+                    self._reals[index] = values
+                    return
             self._set_reals(vrs, values)
         except Exception as err:
             self._log_error(f"setReal failed: {err!r}")
+
+    def _lookup(self, vrs) -> tuple[np.ndarray, bool, bool, bool]:
+        """(index array, all Real?, all inputs?, all settable before stepping?) of a list of value
+        references, cached: a master sets and gets the same lists every step."""
+        key = tuple(vrs)
+        found = self._index_cache.get(key)
+        if found is None:
+            index = np.asarray(key, dtype=np.intp)
+            found = (index, bool(self._is_real[index].all()), bool(self._settable_stepping[index].all()),
+                     bool(self._settable_initially[index].all()))
+            if len(self._index_cache) >= 64:
+                self._index_cache.clear()
+            self._index_cache[key] = found
+        return found
 
     def _set_reals(self, vrs, values) -> None:
         index = np.asarray(vrs, dtype=np.intp)
@@ -225,13 +248,11 @@ class VbiBridge(Fmi2Slave):
             self._log_error(self._error)
             return False
         try:
-            n = self._model_parameters.n_contacts
-            x = self._reals[self._slices["contact_x"]][:n]
-            force = self._reals[self._slices["contact_force"]][:n]
-            if not (np.isfinite(x).all() and np.isfinite(force).all()):
+            inputs = self._reals.take(self._layout[0])  # [contact_x, contact_force] of the contacts used
+            if not np.isfinite(inputs).all():
                 self._log_error(f"doStep at t = {current_time}: contact_x or contact_force is not finite; state unchanged")
                 return False
-            self._model.step(step_size, x, force)
+            self._model.step(step_size, inputs[0], inputs[1])
             self._publish()
             return True
         except Exception as err:
@@ -273,10 +294,9 @@ class VbiBridge(Fmi2Slave):
                 self._model, self._model_parameters = None, None
                 self._model = parameters.build()
                 self._model_parameters = parameters
-            n = parameters.n_contacts
-            x = self._reals[self._slices["contact_x"]][:n]
-            force = self._reals[self._slices["contact_force"]][:n]
-            self._model.initialize(x, force, parameters.initial_state)
+            self._lay_out()
+            inputs = self._reals.take(self._layout[0])
+            self._model.initialize(inputs[0], inputs[1], parameters.initial_state)
         except ValueError as err:
             self._fail(f"invalid bridge parameters: {err}")
             return
@@ -291,18 +311,28 @@ class VbiBridge(Fmi2Slave):
         for name in OUTPUT_NAMES + tuple(MAXIMA):
             self._reals[self._slices[name]] = np.nan
 
+    def _lay_out(self) -> None:
+        """Value references of the model's inputs and outputs for the contacts and spans in use,
+        shaped like the model's arrays, so that each moves in one indexing operation."""
+        parameters, slices = self._model_parameters, self._slices
+        n, spans = parameters.n_contacts, np.arange(parameters.n_spans)
+        inputs = np.array([slices[name].start + np.arange(n) for name in ("contact_x", "contact_force")])
+        contact_w, contact_wdot = (slice(slices[name].start, slices[name].start + n)
+                                   for name in ("contact_w", "contact_wdot"))
+        # rows of BridgeModel.midspan and BridgeModel.maxima
+        midspan = np.array([slices[name].start + spans for name in (
+            "midspan_displacement", "midspan_acceleration", "midspan_moment", "midspan_velocity")])
+        maxima = np.array([slices[name].start + spans for name in MAXIMA])
+        self._layout = (inputs, contact_w, contact_wdot, midspan, maxima)
+
     def _publish(self) -> None:
         """Copy the model's outputs into the Real vector."""
-        model, reals, slices = self._model, self._reals, self._slices
-        outputs = model.outputs
-        for name in OUTPUT_NAMES:
-            values = getattr(outputs, name)
-            start = slices[name].start
-            reals[start:start + len(values)] = values
-        for name, attribute in MAXIMA.items():
-            values = getattr(model, attribute)
-            start = slices[name].start
-            reals[start:start + len(values)] = values
+        model, reals = self._model, self._reals
+        _, contact_w, contact_wdot, midspan, maxima = self._layout
+        reals[contact_w] = model.outputs.contact_w
+        reals[contact_wdot] = model.outputs.contact_wdot
+        reals[midspan] = model.midspan
+        reals[maxima] = model.maxima
 
     # FMU state: array copies, pickled when serialised
 
@@ -338,6 +368,7 @@ class VbiBridge(Fmi2Slave):
                 self._model, self._model_parameters = None, None
                 self._model = parameters.build()
                 self._model_parameters = parameters
+                self._lay_out()
             self._model.set_state(state["model"])
         except Exception as err:
             self._fail(f"setFMUstate failed: {err!r}")

@@ -171,15 +171,15 @@ class BridgeModel:
         """Probe rows and track values at the contacts, reused while the positions do not change."""
         key = x.tobytes()  # cheaper than comparing arrays; equal bytes are equal positions
         if key != self._sampled_x:
-            self._value_rows, slope_rows = self.probe.value_and_slope(x)
-            self._contact_probe_table(self._value_rows, slope_rows)
-            surface = self._surface_table
-            surface[0, 0], surface[0, 1], surface[1, 0], surface[1, 1] = self.track.surface(x)
+            self._contact_probe_table(x)
+            self.track.surface_into(x, self._surface_table)
             self._sampled_x = key
 
     def _load(self, force: np.ndarray) -> np.ndarray:
         """Nodal loads −Σ F_i N(x_i)ᵀ at the sampled positions (a compressive force pushes down)."""
-        return -self._value_rows.spread(force, self.beam.n_free)
+        rows = self._value_rows  # ProbeRows.spread with the DOF list flattened once per element change
+        spread = np.bincount(self._load_dofs, weights=(rows.weights * force[:, None]).ravel(), minlength=self.beam.n_free)
+        return -spread.astype(float, copy=False)  # bincount of no points is an int array
 
     def _fixed_probe_table(self) -> tuple[np.ndarray, np.ndarray]:
         """Rows of the mid-span outputs over the flat motion [u, u̇, ü], padded to 8 entries.
@@ -197,22 +197,26 @@ class BridgeModel:
         dofs[2], weights[2] = moment.dofs, moment.weights
         return dofs.reshape(-1, 8), weights.reshape(-1, 8)
 
-    def _contact_probe_table(self, value: ProbeRows, slope: ProbeRows) -> None:
-        """Put the contact rows (deflection, slope over u; deflection rate over u̇) before the
-        mid-span rows, so that one gather and one product evaluate every output row."""
-        n_c = len(value.dofs)
+    def _contact_probe_table(self, x: np.ndarray) -> None:
+        """Write the contact rows (deflection and slope over u, deflection over u̇, per contact)
+        before the mid-span rows, so that one gather and one product evaluate every output row."""
+        n_c = len(x)
         if self._probe_dofs is None or len(self._probe_dofs) != 3 * n_c + len(self._midspan_rows[0]):
             fixed_dofs, fixed_weights = self._midspan_rows
             self._probe_dofs = np.vstack((np.zeros((3 * n_c, 8), dtype=np.intp), fixed_dofs))
             self._probe_weights = np.vstack((np.zeros((3 * n_c, 8)), fixed_weights))
             self._surface_table = np.empty((2, 2, n_c))
-        dofs, weights = self._probe_dofs, self._probe_weights
-        dofs[:n_c, :4] = value.dofs
-        dofs[n_c:2 * n_c, :4] = slope.dofs
-        np.add(value.dofs, self.beam.n_free, out=dofs[2 * n_c:3 * n_c, :4])
-        weights[:n_c, :4] = value.weights
-        weights[n_c:2 * n_c, :4] = slope.weights
-        weights[2 * n_c:3 * n_c, :4] = value.weights
+            self._contact_dofs = self._probe_dofs[:3 * n_c].reshape(n_c, 3, 8)  # contiguous views
+            self._contact_weights = self._probe_weights[:3 * n_c].reshape(n_c, 3, 8)
+            self._value_rows = ProbeRows(self._contact_dofs[:, 0, :4], self._contact_weights[:, 0, :4])
+            self._cells = None
+        cells = self.probe.contact_cells(x)
+        self.probe.contact_weights(x, cells, self._contact_weights)
+        key = cells.tobytes()
+        if key != self._cells:
+            self.probe.contact_dofs(cells, self._contact_dofs)
+            self._load_dofs = self._contact_dofs[:, 0, :4].ravel()  # contiguous copy for bincount
+            self._cells = key
 
     def _outputs(self, force, x_rate, force_rate) -> Outputs:
         """Outputs of the current motion at the sampled contact positions.
@@ -221,7 +225,7 @@ class BridgeModel:
         """
         n_c = len(force)
         rows = np.einsum("rk,rk->r", self._probe_weights, self.motion.ravel().take(self._probe_dofs))
-        probed = rows[:3 * n_c].reshape(3, n_c)  # N u, N' u, N u̇
+        probed = rows[:3 * n_c].reshape(n_c, 3).T  # N u, N' u, N u̇
         surface = self._surface_table  # [[r, r'], [c, c']]
         contact = np.empty((3, n_c))  # w, w', ẇ
         np.add(probed[:2], surface[0], out=contact[:2])

@@ -18,8 +18,10 @@ _VALUE = np.array([[1, 0, 0, 0], [0, 1, 0, 0], [-3, -2, 3, -1], [2, 1, -2, 1]], 
 _SLOPE = np.array([[0, 1, 0, 0], [-6, -4, 6, -2], [6, 3, -6, 3]], dtype=float)  # d/dξ, rows [1, ξ, ξ²]
 _CURVATURE = np.array([[-6, -4, 6, -2], [12, 6, -12, 6]], dtype=float)  # d²/dξ², rows [1, ξ]
 _COEFFICIENTS = (_VALUE, _SLOPE, _CURVATURE)
-# value and slope weights of a contact from one product [1, ξ, ξ², ξ³] @ (4, 8); the ξ³ row of the slope is 0
-_VALUE_AND_SLOPE = np.hstack((_VALUE, np.vstack((_SLOPE, np.zeros(4)))))
+# contact rows (deflection, slope, deflection) from one product [1, ξ, ξ², ξ³] @ (4, 24): each row has
+# 4 weights and 4 zero pads; the ξ³ row of the slope is 0
+_PAD = np.zeros((4, 4))
+_CONTACT = np.hstack((_VALUE, _PAD, np.vstack((_SLOPE, np.zeros(4))), _PAD, _VALUE, _PAD))
 
 
 @dataclass(frozen=True)
@@ -54,8 +56,31 @@ class BeamProbe:
         # x-derivative d^k/dx^k = l^-k d^k/dξ^k; rotation columns carry one factor l; fixed DOFs 0
         self.scale = [np.stack([lengths**-k, lengths ** (1 - k), lengths**-k, lengths ** (1 - k)], axis=1) * free
                       for k in range(3)]
-        self._value_and_slope_scale = np.hstack((self.scale[0], self.scale[1]))  # (n_el, 8), taken per step
         self._first_node, self._last_node = float(self.nodes[0]), float(self.nodes[-1])
+        self._contact_cells = self._cell_tables(beam)
+        self._powers: dict[int, np.ndarray] = {}  # work arrays of contact_weights by number of contacts
+
+    def _cell_tables(self, beam: Beam) -> tuple:
+        """Tables for `contact_rows` over cells 0…n_el + 1: cell e + 1 is element e; cells 0 and
+        n_el + 1 are the ground before and after the bridge, with all weights 0.
+
+        Edges are the nodes with the last one moved up by one ulp, so that a contact exactly on
+        the last node is in the last element (as in `locate`).
+        """
+        nodes, n_free = self.nodes, beam.n_free
+        edges = nodes.copy()
+        edges[-1] = np.nextafter(nodes[-1], np.inf)
+        origin = np.concatenate(([0.0], nodes[:-1], [0.0]))  # off the bridge ξ = x: finite, weighted 0
+        length = np.concatenate(([1.0], self.lengths, [1.0]))
+        zero = np.zeros((1, 4))
+        scale0, scale1 = (np.vstack((zero, self.scale[k], zero)) for k in (0, 1))
+        pad = np.zeros_like(scale0)
+        scale = np.hstack((scale0, pad, scale1, pad, scale0, pad)).reshape(-1, 3, 8)
+        dofs = np.vstack((np.zeros((1, 4), dtype=np.intp), self.dofs, np.zeros((1, 4), dtype=np.intp)))
+        cell_dofs = np.zeros((len(dofs), 3, 8), dtype=np.intp)
+        cell_dofs[:, 0, :4] = cell_dofs[:, 1, :4] = dofs
+        cell_dofs[:, 2, :4] = dofs + n_free
+        return edges, origin, length, scale, cell_dofs
 
     def locate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Element index, local coordinate ξ (0 off the bridge) and on-bridge factor (1.0 or 0.0) of every x."""
@@ -71,21 +96,34 @@ class BeamProbe:
         return self._rows(*self.locate(np.asarray(x, dtype=float)), (derivative,))[0]
 
     def value_and_slope(self, x: np.ndarray) -> tuple[ProbeRows, ProbeRows]:
-        """Deflection and slope rows at the same points (the contacts), located once.
+        """Deflection and slope rows at the same points (the contacts), located once."""
+        return self._rows(*self.locate(x), (0, 1))
 
-        Called every time the contacts move, so both sets of weights come from one product and
-        one scale lookup (same values as `rows(x, 0)` and `rows(x, 1)`).
-        """
-        element, xi, on_bridge = self.locate(x)
-        powers = np.empty((len(xi), 4))
-        powers[:, 0] = 1.0
-        powers[:, 1:] = xi[:, None]
-        np.cumprod(powers, axis=1, out=powers)  # 1, ξ, ξ·ξ, ξ·ξ·ξ as in _rows
-        weights = np.dot(powers, _VALUE_AND_SLOPE)
-        weights *= self._value_and_slope_scale.take(element, axis=0)
-        weights *= on_bridge[:, None]
-        dofs = self.dofs.take(element, axis=0)
-        return ProbeRows(dofs, weights[:, :4]), ProbeRows(dofs, weights[:, 4:])
+    # Contact rows, in three calls because the contacts move every step but change element rarely:
+    # `contact_cells`, then `contact_weights` every time and `contact_dofs` when the cells changed.
+    # Each contact has three rows, deflection and slope over u and deflection over u̇, as indices
+    # into the stacked motion [u, u̇] (u̇ offset by n_free) and weights, C-contiguous (n, 3, 8);
+    # entries 4…7 of each row are zero pads. Same weights as `value_and_slope` up to the sign of zeros.
+
+    def contact_cells(self, x: np.ndarray) -> np.ndarray:
+        """Cell of every x: element e is cell e + 1, cells 0 and n_el + 1 are the ground."""
+        return np.searchsorted(self._contact_cells[0], x, side="right")
+
+    def contact_weights(self, x: np.ndarray, cell: np.ndarray, weights: np.ndarray) -> None:
+        """Write the row weights of contacts at x in `cell` into weights (n, 3, 8)."""
+        _, origin, length, scale, _ = self._contact_cells
+        powers = self._powers.get(len(x))
+        if powers is None:
+            powers = self._powers[len(x)] = np.ones((len(x), 4))  # column 0 stays 1
+        xi = np.subtract(x, origin.take(cell), out=powers[:, 1])
+        xi /= length.take(cell)
+        np.multiply(xi, xi, out=powers[:, 2])  # 1, ξ, ξ·ξ, ξ·ξ·ξ as in _rows
+        np.multiply(powers[:, 2], xi, out=powers[:, 3])
+        np.multiply(np.dot(powers, _CONTACT).reshape(-1, 3, 8), scale.take(cell, axis=0), out=weights)
+
+    def contact_dofs(self, cell: np.ndarray, dofs: np.ndarray) -> None:
+        """Write the row indices of contacts in `cell` into dofs (n, 3, 8)."""
+        np.take(self._contact_cells[4], cell, axis=0, out=dofs)
 
     def _rows(self, element, xi, on_bridge, derivatives) -> list[ProbeRows]:
         powers = np.empty((len(xi), 4))

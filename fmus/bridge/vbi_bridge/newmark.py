@@ -26,8 +26,9 @@ class BandedCholesky:
             raise np.linalg.LinAlgError(f"matrix is not positive definite (dpbtrf info {info})")
         self._factor = factor
 
-    def solve(self, b: np.ndarray) -> np.ndarray:
-        x, info = _pbtrs(self._factor, b, lower=0)
+    def solve(self, b: np.ndarray, overwrite: bool = False) -> np.ndarray:
+        """x with A x = b; `overwrite` lets LAPACK solve in b's memory (b is then lost)."""
+        x, info = _pbtrs(self._factor, b, lower=0, overwrite_b=overwrite)
         if info != 0:
             raise np.linalg.LinAlgError(f"dpbtrs failed (info {info})")
         return x
@@ -100,7 +101,7 @@ class NewmarkAverageAcceleration:
             rhs += self.stiffness.matvec(self.beta * damping_arg)
         else:
             np.add(load, self.mass.matvec(inertia), out=rhs)  # load + M inertia
-        u_new = factor.solve(rhs)
+        u_new = factor.solve(rhs, overwrite=True)  # in the rhs work array
         # a_new = c0 (u_new − u) − c1 v − a, into the inertia array (no longer needed)
         a_new = np.subtract(u_new, u, out=inertia)
         a_new *= c0

@@ -28,6 +28,11 @@ class FlatProfile:
     def slope(self, x: np.ndarray) -> np.ndarray:
         return np.zeros(np.shape(x))
 
+    def sample_into(self, x: np.ndarray, out: np.ndarray) -> None:
+        """Value and slope at x into out[0] and out[1] (the bridge samples every step)."""
+        out[0] = self.value(x)
+        out[1] = 0.0
+
 
 class ConstantProfile(FlatProfile):
     """A constant value everywhere (constant ballast compliance)."""
@@ -37,6 +42,10 @@ class ConstantProfile(FlatProfile):
 
     def value(self, x: np.ndarray) -> np.ndarray:
         return np.full(np.shape(x), self.level)
+
+    def sample_into(self, x: np.ndarray, out: np.ndarray) -> None:
+        out[0] = self.level
+        out[1] = 0.0
 
 
 class HarmonicProfile:
@@ -52,6 +61,15 @@ class HarmonicProfile:
 
     def slope(self, x: np.ndarray) -> np.ndarray:
         return self.amplitude * self.wavenumber * np.sin(self.wavenumber * np.asarray(x))
+
+    def sample_into(self, x: np.ndarray, out: np.ndarray) -> None:
+        """`value` and `slope` into out[0] and out[1], the same operations with 2π x/l1 formed once."""
+        phase = self.wavenumber * np.asarray(x)
+        value = np.cos(phase, out=out[0])
+        np.subtract(1.0, value, out=value)
+        value *= self.amplitude
+        slope = np.sin(phase, out=out[1])
+        slope *= self.amplitude * self.wavenumber
 
 
 class TabulatedProfile:
@@ -169,3 +187,12 @@ class Track:
         """r(x), r'(x), 1/k_b(x) and d(1/k_b)/dx at the points x."""
         return (self.irregularity.value(x), self.irregularity.slope(x),
                 self.compliance.value(x), self.compliance.slope(x))
+
+    def surface_into(self, x: np.ndarray, out: np.ndarray) -> None:
+        """The same values written into out (2, 2, n): [[r, r'], [1/k_b, d(1/k_b)/dx]]."""
+        for profile, rows in ((self.irregularity, out[0]), (self.compliance, out[1])):
+            sample = getattr(profile, "sample_into", None)
+            if sample is not None:
+                sample(x, rows)
+            else:
+                rows[0], rows[1] = profile.value(x), profile.slope(x)
