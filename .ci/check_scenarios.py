@@ -40,7 +40,7 @@ def main() -> int:
         cases = result.values() if isinstance(result, dict) else [result]
         for res in cases:
             conv = res.summary["convergence"]
-            name = f"{path.stem} / {res.summary['case']}"
+            name = path.stem if res.summary['case'] is None else f"{path.stem} / {res.summary['case']}"
             compat = conv.get("max_compatibility")
             print(f"{name:48s} {conv['steps']:7d} {conv['mean_iterations']:8.3f} {conv['max_iterations']:7d} "
                   f"{conv['max_residual']:10.3g} {compat if compat is not None else float('nan'):11.3g} {wall:7.1f}")
