@@ -18,6 +18,15 @@ import numpy as np
 from cosim.errors import ScenarioError
 
 
+SMALL = 16  # up to this many entries a norm is taken over Python floats (about 1 µs instead of 3)
+
+
+def max_or_nan(values: list[float]) -> float:
+    """max(values) as numpy takes it: NaN if any value is NaN (values are >= 0, so their sum is NaN then)."""
+    total = sum(values)
+    return max(values) if total == total else math.nan
+
+
 @dataclass(frozen=True)
 class Tolerance:
     """Absolute and relative tolerance of one quantity: |r| <= atol + rtol |value|."""
@@ -42,10 +51,19 @@ class ResidualNorm:
         self.rtol = np.array([t.rtol for t in pick], dtype=float)
         self._positive = bool(np.all(self.atol > 0))
         self._absolute = self._positive and not np.any(self.rtol)  # bound = atol exactly
+        self._small = self._positive and self.atol.size <= SMALL  # plain floats beat numpy calls here
+        self._atol_list, self._rtol_list = self.atol.tolist(), self.rtol.tolist()
 
     def __call__(self, residual: np.ndarray, value: np.ndarray) -> float:
         if residual.size == 0:
             return 0.0
+        if self._small:  # the same IEEE operations as below, entry by entry
+            if self._absolute:
+                scaled = [abs(r) / a for r, a in zip(residual.tolist(), self._atol_list)]
+            else:
+                scaled = [abs(r) / (a + b * abs(v)) for r, v, a, b in
+                          zip(residual.tolist(), value.tolist(), self._atol_list, self._rtol_list)]
+            return max_or_nan(scaled)
         if self._absolute:
             return float((np.abs(residual) / self.atol).max())
         bound = self.atol + self.rtol * np.abs(value)

@@ -65,7 +65,7 @@ class InstancePorts:
     in_signal_idx: np.ndarray    # ... and the indices into the signal-value vector
     out_conn: np.ndarray         # connections whose source is this instance ...
     out_pos: np.ndarray          # ... and their positions in `outputs`
-    input_buffer: np.ndarray
+    input_buffer: np.ndarray     # inputs assembled here (for identity groups: the group's `view`)
 
 
 class CouplingGraph:
@@ -209,11 +209,14 @@ class CouplingGraph:
                 in_sidx.append(j)
                 in_names.append(c.target_var)
         ints = lambda values: np.asarray(values, dtype=np.intp)  # noqa: E731
+        inputs = inst.group(in_names) if in_names else None
+        view = getattr(inputs, "view", None)
+        buffer = view if view is not None else np.zeros(len(in_names))
         return InstancePorts(
-            inputs=inst.group(in_names) if in_names else None,
+            inputs=inputs,
             outputs=inst.group(out_names) if out_names else None,
             in_coupled_pos=ints(in_cpos), in_coupled_conn=ints(in_cconn),
             in_signal_pos=ints(in_spos), in_signal_idx=ints(in_sidx),
             out_conn=ints(out_conn), out_pos=ints(out_pos),
-            input_buffer=np.zeros(len(in_names)),
+            input_buffer=buffer,  # the group's own value buffer when it has one: set() then copies nothing
         )

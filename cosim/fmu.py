@@ -256,7 +256,7 @@ class FmuInstance:
                 f"instance {self.name!r}: doStep from t={t:.9g} s with step {h:.6g} s returned "
                 f"{self._status(status)}{_log_tail(self.log)}"
             )
-        if self.fmi_version == "3.0" and (self._step_flags[1].value or self._step_flags[2].value):
+        if not self._fmi2 and (self._step_flags[1].value or self._step_flags[2].value):
             raise FmuError(
                 f"instance {self.name!r}: doStep from t={t:.9g} s requested termination or returned early "
                 f"(at t={self._step_flags[3].value:.9g} s); the master needs complete steps"
@@ -267,25 +267,30 @@ class FmuInstance:
         if self._state is not None:
             self._free_state()
         state = self._new_state()
-        start = time.perf_counter()
-        status = self._raw_get_state(self._component, ctypes.byref(state))
-        self.stats.add("get_state", time.perf_counter() - start)
-        self._check(status, "getFMUstate")
+        ref = ctypes.byref(state)
+        start = perf_counter()
+        status = self._raw_get_state(self._component, ref)
+        self.stats.add("get_state", perf_counter() - start)
+        if status > 1:
+            self._check(status, "getFMUstate")
         self._state = state
 
     def restore_state(self) -> None:
         """Restore the snapshot of the last save_state (it stays valid for further restores)."""
-        start = time.perf_counter()
+        start = perf_counter()
         status = self._raw_set_state(self._component, self._state)
-        self.stats.add("set_state", time.perf_counter() - start)
-        self._check(status, "setFMUstate")
+        self.stats.add("set_state", perf_counter() - start)
+        if status > 1:
+            self._check(status, "setFMUstate")
 
     def _free_state(self) -> None:
-        start = time.perf_counter()
-        status = self._raw_free_state(self._component, ctypes.byref(self._state))
-        self.stats.add("free_state", time.perf_counter() - start)
+        ref = ctypes.byref(self._state)
+        start = perf_counter()
+        status = self._raw_free_state(self._component, ref)
+        self.stats.add("free_state", perf_counter() - start)
         self._state = None
-        self._check(status, "freeFMUstate")
+        if status > 1:
+            self._check(status, "freeFMUstate")
 
     def terminate(self) -> None:
         """Free the saved state, terminate and free the instance (idempotent).
@@ -377,6 +382,8 @@ class VariableGroup:
         self._identity = total == len(index) and np.array_equal(index, np.arange(total))
         self._index = index
         self._partial = len(set(index.tolist())) < total
+        self._args = (instance._component, self._vr, self._n_vr, self._buffer) + (() if instance._fmi2 else (total,))
+        self.view = self._view if self._identity else None  # identity groups: write inputs here, then flush()
 
     def get(self) -> np.ndarray:
         """Current values, in the order of `names` (a new array)."""
@@ -401,13 +408,14 @@ class VariableGroup:
             self._view[self._index] = values
         self._transfer("set", self.instance._raw_set)
 
+    def flush(self) -> None:
+        """Write the values placed in `view` (identity groups only): set() without the copy."""
+        self._transfer("set", self.instance._raw_set)
+
     def _transfer(self, kind: str, function) -> None:
-        inst = self.instance
         start = perf_counter()
-        if inst._fmi2:
-            status = function(inst._component, self._vr, self._n_vr, self._buffer)
-        else:
-            status = function(inst._component, self._vr, self._n_vr, self._buffer, self._n_values)
+        status = function(*self._args)
+        inst = self.instance
         inst.stats.add(kind, perf_counter() - start)
         if status > 1:
             inst._worst_status = max(inst._worst_status, status)

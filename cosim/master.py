@@ -88,6 +88,7 @@ class Master:
         self.options = options or CouplingOptions()
         opts = self.options
         self.instances = {inst.name: inst for inst in instances}
+        self._instance_list = list(self.instances.values())
         order = list(opts.order) if opts.order is not None else [inst.name for inst in instances]
         if sorted(order) != sorted(self.instances):
             raise ScenarioError(f"order {order} must list every instance once: {sorted(self.instances)}")
@@ -198,7 +199,10 @@ class Master:
         return self.scheme.acceleration
 
     def _fmu_seconds(self) -> float:
-        return sum(inst.stats.total_seconds for inst in self.instances.values())
+        total = 0.0
+        for inst in self._instance_list:
+            total += inst.stats.total_seconds
+        return total
 
     def __enter__(self) -> "Master":
         return self

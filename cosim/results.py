@@ -86,6 +86,7 @@ class Recorder:
         self._scale = np.array([c.scale for c in self.columns], dtype=float)
         self._offset = np.array([c.offset for c in self.columns], dtype=float)
         self._written = np.array([j for j, c in enumerate(self.columns) if c.write], dtype=np.intp)
+        self._all_written = len(self._written) == len(self.columns)  # then a row is `current` as it is
         self.names = [self.columns[j].name for j in self._written]
         self.units = {"time": "s", **{self.columns[j].name: self.columns[j].unit for j in self._written}}
         rows = n_steps // decimation + 2
@@ -95,7 +96,8 @@ class Recorder:
         self.extrema = Extrema(len(self.columns))
         self._index = {c.name: j for j, c in enumerate(self.columns)}
         self._current = np.zeros(len(self.columns))
-        self.step_records = {f: np.zeros(n_steps) for f in STEP_FIELDS}
+        self._step_table = np.zeros((len(STEP_FIELDS), n_steps))  # one column written per step
+        self.step_records = dict(zip(STEP_FIELDS, self._step_table))  # rows of the table, by field
         self.steps = 0
         self.folder = Path(folder) if folder else None
         self._csv = self._steps_csv = None
@@ -114,9 +116,13 @@ class Recorder:
         current += self._offset
         self.extrema.add(current)
         if step % self.decimation == 0 or step == self.n_steps:
-            row = current[self._written]
+            if self._all_written:
+                self.values[self.rows] = current
+                row = self.values[self.rows]
+            else:
+                row = current[self._written]
+                self.values[self.rows] = row
             self.time[self.rows] = t
-            self.values[self.rows] = row
             self.rows += 1
             if self._csv:
                 self._csv.write([t, *row])
@@ -126,8 +132,7 @@ class Recorder:
         record = [stats.step, stats.time, stats.iterations, stats.residual, stats.compatibility,
                   stats.rollbacks, float(bool(stats.converged))]
         if self.steps < self.n_steps:
-            for f, v in zip(STEP_FIELDS, record):
-                self.step_records[f][self.steps] = v
+            self._step_table[:, self.steps] = record
         self.steps += 1
         if self._steps_csv:
             self._steps_csv.write(record)

@@ -40,35 +40,49 @@ class IQNILS(Acceleration):
         self._last_r: np.ndarray | None = None
         self._last_xt: np.ndarray | None = None
         self.last_qr: FilteredQR | None = None
+        self._stacked: tuple[np.ndarray, np.ndarray, list[np.ndarray]] | None = None  # see _stack
 
     def next_iterate(self, x: np.ndarray, residual: np.ndarray) -> np.ndarray:
         self._observe(x)
-        x_tilde = x + residual
+        x_tilde = x + residual  # a new array, never handed out: kept without a copy
         if self._last_r is not None:
             self._v.insert(0, residual - self._last_r)
             self._w.insert(0, x_tilde - self._last_xt)
-        self._last_r, self._last_xt = residual.copy(), x_tilde.copy()
+            self._stacked = None
+        self._last_r, self._last_xt = residual.copy(), x_tilde
+        if self._stacked is None:
+            self._stacked = self._stack()
+        if self._stacked is None:
+            return x + self.initial_relaxation * residual
+        v_all, w_all, w_cols = self._stacked
+        weights = self.scaling.weights
+        v = v_all * weights[:, None]  # (m × columns)
+        qr = qr_filter(v, self.filter_threshold)
+        self.last_qr = qr
+        if qr.kept.size == 0:
+            return x + self.initial_relaxation * residual
+        alpha = qr.solve(-weights * residual)
+        # kept is increasing, so all kept means every column in order: the stacked W as built
+        w = w_all if qr.kept.size == len(w_cols) else np.array([w_cols[j] for j in qr.kept]).T
+        return x_tilde + w @ alpha
+
+    def _stack(self) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]] | None:
+        """V and W of this step's and the reused columns, stacked once until the columns change."""
         v_cols, w_cols = list(self._v), list(self._w)
         if self.reuse:
             for past_v, past_w in reversed(self._past):
                 v_cols += past_v
                 w_cols += past_w
         if not v_cols:
-            return x + self.initial_relaxation * residual
-        weights = self.scaling.weights
-        v = np.array(v_cols).T * weights[:, None]  # (m × columns); np.array beats column_stack here
-        qr = qr_filter(v, self.filter_threshold)
-        self.last_qr = qr
-        if qr.kept.size == 0:
-            return x + self.initial_relaxation * residual
-        alpha = qr.solve(-weights * residual)
-        w = np.array([w_cols[j] for j in qr.kept]).T
-        return x_tilde + w @ alpha
+            return None
+        return np.array(v_cols).T, np.array(w_cols).T, w_cols  # np.array beats column_stack here
 
     def step_converged(self) -> None:
         super().step_converged()
-        if self.reuse and self._v:
-            self._past.append((self._v, self._w))
+        if self._v:
+            if self.reuse:
+                self._past.append((self._v, self._w))
+            self._stacked = None  # this step's columns leave (and may come back as reused ones)
         self._v, self._w = [], []
         self._last_r = self._last_xt = None
 

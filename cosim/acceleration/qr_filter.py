@@ -40,17 +40,18 @@ class FilteredQR:
 
 def qr_filter(v: np.ndarray, threshold: float) -> FilteredQR:
     """Filtered QR of the columns of `v` (m × n)."""
-    m = v.shape[0]
-    norms = np.sqrt(np.einsum("ij,ij->j", v, v))
-    candidates = np.flatnonzero(norms > 0.0)
-    while candidates.size:
+    m, n = v.shape
+    norms = np.sqrt(np.einsum("ij,ij->j", v, v)).tolist()
+    candidates = [j for j, norm in enumerate(norms) if norm > 0.0]  # plain floats: a few columns only
+    while candidates:
         kept = candidates[:m]
-        q, r = householder_qr(v[:, kept])
-        bad = np.flatnonzero(np.abs(r.diagonal()) < threshold * norms[kept])
-        if bad.size == 0:
-            return FilteredQR(kept=kept, q=q, r=r)
-        candidates = np.delete(candidates, bad[0])
-    return FilteredQR(kept=candidates, q=np.zeros((m, 0)), r=np.zeros((0, 0)))
+        q, r = householder_qr(v if len(kept) == n else v[:, kept])  # LAPACK gets a copy either way
+        diagonal = r.diagonal().tolist()
+        bad = [i for i, (d, j) in enumerate(zip(diagonal, kept)) if abs(d) < threshold * norms[j]]
+        if not bad:
+            return FilteredQR(kept=np.array(kept, dtype=np.intp), q=q, r=r)
+        del candidates[bad[0]]
+    return FilteredQR(kept=np.zeros(0, dtype=np.intp), q=np.zeros((m, 0)), r=np.zeros((0, 0)))
 
 
 def householder_qr(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -8,6 +8,7 @@ weigh a newton and a metre comparably. In the first step the weights come from i
 
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 import numpy as np
@@ -35,6 +36,7 @@ class QuantityScaling:
             return
         self._ready = True
         for group in self._groups:
-            norm = float(np.linalg.norm(self._last[group]))
+            values = self._last[group]
+            norm = math.sqrt(float(values.dot(values)))  # what np.linalg.norm computes, without its checks
             self.weights[group] = 1.0 / norm if norm > 0.0 else 1.0
         self._last = None

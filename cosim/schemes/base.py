@@ -21,7 +21,7 @@ from typing import ClassVar, Mapping, Sequence
 import numpy as np
 
 from cosim.acceleration import Acceleration
-from cosim.convergence import CompatibilityNorm, ResidualNorm, Tolerance
+from cosim.convergence import SMALL, CompatibilityNorm, ResidualNorm, Tolerance, max_or_nan
 from cosim.coupling import CouplingGraph
 from cosim.errors import ConvergenceError, FmuError
 from cosim.extrapolation import Extrapolation
@@ -49,11 +49,16 @@ class CompatibilityPairs:
                                 dtype=np.intp)
         self.second = np.asarray([offsets[b] + graph.output_position(b, var_b) for _, _, b, var_b in pairs],
                                  dtype=np.intp)
+        self._pairs = list(zip(self.first.tolist(), self.second.tolist()))
+        self._small = type(norm) is CompatibilityNorm and len(self._pairs) <= SMALL
 
     def measure(self, read: np.ndarray) -> float:
         """Norm over all pairs of the output vector `read` (NaN without pairs)."""
-        if not self.first.size:
+        if not self._pairs:
             return math.nan
+        if self._small:  # CompatibilityNorm.norm over Python floats: the same max |a − b|
+            values = read.tolist()
+            return max_or_nan([abs(values[i] - values[j]) for i, j in self._pairs])
         return self.norm.norm(read[self.first], read[self.second])
 
 
@@ -61,11 +66,17 @@ class _SweepEntry:
     """One instance's part of a sweep: its groups, index arrays and connection scales, looked up once."""
 
     __slots__ = ("inst", "inputs", "buffer", "in_pos", "in_conn", "coupled", "signal_pos", "signal_idx",
-                 "signalled", "outputs", "view", "out_conn", "out_pos", "scale", "offset", "plain")
+                 "signalled", "outputs", "view", "out_conn", "out_pos", "scale", "offset", "plain", "send")
 
     def __init__(self, graph: CouplingGraph, name: str, inst, view: np.ndarray):
         p = graph.ports[name]
         self.inst, self.inputs, self.buffer = inst, p.inputs, p.input_buffer
+        if p.inputs is None:
+            self.send = None
+        elif getattr(p.inputs, "view", None) is not None and p.input_buffer is p.inputs.view:
+            self.send = p.inputs.flush  # inputs are assembled in the group's own buffer
+        else:
+            self.send = lambda: p.inputs.set(p.input_buffer)
         self.in_pos, self.in_conn, self.coupled = p.in_coupled_pos, p.in_coupled_conn, bool(p.in_coupled_pos.size)
         self.signal_pos, self.signal_idx = p.in_signal_pos, p.in_signal_idx
         self.signalled = bool(p.in_signal_pos.size)
@@ -137,13 +148,13 @@ class CouplingScheme(ABC):
         inputs = c if self.reads_latest else c.copy()
         iterative = self.iterative
         for e in self._plan:  # CouplingGraph.set_inputs / map_outputs, with everything looked up once
-            if e.inputs is not None:
+            if e.send is not None:
                 buf = e.buffer
                 if e.coupled:
                     buf[e.in_pos] = inputs[e.in_conn]
                 if e.signalled:
                     buf[e.signal_pos] = signals[e.signal_idx]
-                e.inputs.set(buf)
+                e.send()
             if advance:
                 e.inst.do_step(t, h, iterative)
             if e.outputs is not None:
