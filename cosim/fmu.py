@@ -87,14 +87,14 @@ def _fmi_version(path: Path) -> str | None:
 class FmuInstance:
     """A loaded, instantiated co-simulation FMU with counted and timed calls."""
 
-    def __init__(self, name: str, path: Path, model_description, slave, fmi_version: str):
+    def __init__(self, name: str, path: Path, model_description, slave, fmi_version: str, log: "_LogSink"):
         self.name = name
         self.path = Path(path)
         self.model_description = model_description
         self.fmi_version = fmi_version
         self._fmi2 = fmi_version == "2.0"
         self.stats = CallStats()
-        self.log = collections.deque(maxlen=LOG_LINES)
+        self.log = log  # the FMU's recent log lines (filled by its logger callback)
         self._slave = slave
         self._component = slave.component
         self._variables = {v.name: v for v in model_description.modelVariables}
@@ -143,8 +143,7 @@ class FmuInstance:
                 slave.instantiate(loggingOn=True, logMessage=_fmi3_logger(log))
         except Exception as exc:
             raise FmuError(f"instance {name!r}: cannot instantiate {path.name}: {exc}{_log_tail(log)}") from exc
-        inst = cls(name, path, md, slave, version)
-        inst.log = log
+        inst = cls(name, path, md, slave, version, log)
         try:
             inst.set_parameters(parameters or {})
         except FmuError:

@@ -383,11 +383,17 @@ class BuiltinVehicleParameters(Strict):
             if value is not None:
                 out[key] = value
         for key in PER_AXLE:
-            value = getattr(self, key)
-            if value is not None:
-                values = value if len(value) == n_axles else list(value) * n_axles
-                out.update({f"{key}[{i}]": float(v) for i, v in enumerate(values)})
+            values = self.per_axle(key, n_axles)
+            if values is not None:
+                out.update({f"{key}[{i}]": v for i, v in enumerate(values)})
         return out
+
+    def per_axle(self, key: str, n_axles: int) -> list[float] | None:
+        """A per-axle parameter for each of `n_axles` axles (a single entry applies to all)."""
+        value = getattr(self, key)
+        if value is None:
+            return None
+        return [float(v) for v in (value if len(value) == n_axles else list(value) * n_axles)]
 
 
 class VehicleBase(Strict):

@@ -258,9 +258,7 @@ def _rigid_contact_axles(v) -> list[bool]:
     """Per axle: does the wheel follow the road (Eq. 20 holds)? Only our vehicle's tyres say otherwise."""
     if not v.builtin:
         return [True] * v.n_axles
-    tyre = v.parameters.tyre_stiffness
-    tyre = list(tyre) * v.n_axles if len(tyre) == 1 else list(tyre)
-    return [k == 0.0 for k in tyre[: v.n_axles]]
+    return [k == 0.0 for k in v.parameters.per_axle("tyre_stiffness", v.n_axles)]
 
 
 def _columns(plan: Plan) -> list[Column]:
