@@ -26,8 +26,9 @@ def scenario_files() -> list[Path]:
 
 def main() -> int:
     failures = []
+    files = scenario_files()
     print(f"{'scenario / case':48s} {'steps':>7s} {'mean it':>8s} {'max it':>7s} {'max resid':>10s} {'max compat':>11s} {'wall s':>7s}")
-    for path in scenario_files():
+    for path in files:
         start = time.perf_counter()
         try:
             with tempfile.TemporaryDirectory() as out:
@@ -49,7 +50,7 @@ def main() -> int:
     if failures:
         print("\nconvergence check FAILED:\n  " + "\n  ".join(failures))
         return 1
-    print(f"\nconvergence check passed: {len(scenario_files())} scenarios, every step converged")
+    print(f"\nconvergence check passed: {len(files)} scenarios, every step converged")
     return 0
 
 

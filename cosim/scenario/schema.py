@@ -619,10 +619,6 @@ class Scenario(Strict):
     def stop_time(self) -> float:
         return self.simulation.start_time + self.n_steps * self.simulation.dt
 
-    @property
-    def instance_names(self) -> list[str]:
-        return [v.name for v in self.vehicles] + ["bridge"]
-
 
 class Case(Strict):
     """One `[[case]]` entry: a name, a legend label and raw overrides merged into the base."""

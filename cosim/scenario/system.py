@@ -237,7 +237,7 @@ def _connect(plan: Plan, Connection, SignalSource) -> None:
             target = b["position"]
             for i, slot in enumerate(slots):
                 plan.connections.append(Connection(signal, str(i), "bridge", target.variables[slot], "position",
-                                                   1.0 / target.scale, -target.offset / target.scale))
+                                                   *target.to_fmu()))
             plan.notes.append(f"{name}: contact positions from the scenario (front_axle_start, speed, "
                               f"acceleration, axle_offsets)")
         if "wheel_displacement" in r:
