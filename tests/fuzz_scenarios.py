@@ -259,22 +259,22 @@ def documents(
         what = mutate(doc, rng, workdir)
         if what == "skip":
             continue
-        _absolute_files(doc)
+        _output_inside(doc, workdir)
         path = workdir / f"fuzz_{made:04d}.toml"
         path.write_text(toml_dumps(doc), encoding="utf-8")
         made += 1
         yield base_name, path, what
 
 
-def _absolute_files(doc: dict) -> None:
-    """The bundled scenarios name files relative to scenarios/; the mutants live elsewhere."""
+def _output_inside(doc: dict, workdir: Path) -> None:
+    """A relative output folder lands in `workdir`, never in the source tree's scenarios/."""
     output = doc.get("output")
     if (
         isinstance(output, dict)
         and isinstance(output.get("folder"), str)
         and not output["folder"].startswith("/")
     ):
-        output["folder"] = str((SCENARIOS / output["folder"]).resolve())
+        output["folder"] = str((workdir / output["folder"]).resolve())
 
 
 def outcome(argv: list[str]) -> tuple[str, str]:

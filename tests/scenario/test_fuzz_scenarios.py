@@ -17,7 +17,17 @@ import sys
 import tempfile
 from pathlib import Path
 
-from fuzz_scenarios import KNOWN_KEYS, SPECIAL_NUMBERS, bases, documents, leaves, outcome, toml_dumps
+import tomllib
+from fuzz_scenarios import (
+    KNOWN_KEYS,
+    SCENARIOS,
+    SPECIAL_NUMBERS,
+    bases,
+    documents,
+    leaves,
+    outcome,
+    toml_dumps,
+)
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -126,6 +136,25 @@ def test_seeded_mutations_of_every_bundled_scenario_give_no_traceback(tmp_path):
         if kind == "traceback":
             failures.append(f"{base}: {what}: {text.strip().splitlines()[-1]}")
     assert failures == []
+
+
+def test_mutants_never_write_into_the_source_tree(tmp_path):
+    """A mutated relative output folder resolves in the work folder, not beside the bundled scenarios."""
+    folders = []
+    for _, path, _ in documents(seed=13, n=400, workdir=tmp_path):
+        output = tomllib.loads(path.read_text(encoding="utf-8")).get("output")
+        folder = output.get("folder") if isinstance(output, dict) else None
+        if (
+            isinstance(folder, str)
+            and folder
+            and not folder.startswith("/dev")
+            and not folder.startswith("/proc")
+        ):
+            folders.append(Path(folder))
+    relative = [f for f in folders if f.is_relative_to(tmp_path)]
+    assert relative, "the seed should produce relative output folders"
+    inside = [f for f in folders if f.is_relative_to(SCENARIOS.parent)]
+    assert inside == []
 
 
 def nested(depth: int) -> list:
