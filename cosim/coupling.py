@@ -333,6 +333,7 @@ class Sweep:
         self._timed = [stage for stage in self._stages if stage.timing is not None]
         self.g = np.zeros(len(iterated))  # G(x) of the last sweep, one entry per iterated connection
         self._wire(np.asarray(iterated, dtype=np.intp))
+        self._plan()
         self._small_read = self.read.size <= 64  # Python floats sum faster than numpy's reduction here
         self.read_list: list[float] = []  # `read` as Python floats after a sweep (small `read` only)
         self._labels: list[tuple[str, str]] = []
@@ -414,39 +415,79 @@ class Sweep:
             e.g_scale, e.g_offset = graph.scale[g_conn], graph.offset[g_conn]
             e.g_plain = bool(np.all(e.g_scale == 1.0) and np.all(e.g_offset == 0.0))
 
+    def _plan(self) -> None:
+        """Each stage's work in a sweep as one flat tuple (`run` unpacks it: no attribute look-ups).
+
+        Entries that a stage does not need are None. The copies and the arithmetic are exactly
+        those of the stage's fields (`_Stage`); only the Python around them is less.
+        """
+        whole_x = slice(0, self.g.size)
+        plan = []
+        for e in self._stages:
+            x_copy = None
+            if e.send is not None and e.from_x:
+                x_idx = e.x_idx
+                # x[whole slice] is x itself: give the array, not a view of it
+                if isinstance(x_idx, slice) and x_idx == whole_x:
+                    x_idx = None
+                x_copy = (e.x_pos, x_idx)
+            forward = tuple(e.forward) if e.send is not None and e.forward else None
+            signal = (e.signal_pos, e.signal_idx) if e.send is not None and e.signalled else None
+            to_g = None
+            if e.outputs is not None and e.to_g:
+                to_g = (e.g_pos, e.g_out, None if e.g_plain else e.g_scale, e.g_offset)
+            plan.append(
+                (
+                    e.buffer if e.send is not None else None,
+                    x_copy,
+                    forward,
+                    signal,
+                    e.send,
+                    e.timing,
+                    e.inst.do_step,
+                    e.outputs.read_into if e.outputs is not None else None,
+                    e.view,
+                    to_g,
+                )
+            )
+        self._steps = tuple(plan)
+        # values_now copies a stage's outputs if all its connections are plain, else scales all of
+        # them (1.0 * -0.0 + 0.0 is +0.0): g holds the same bits when its part is treated alike
+        self._g_is_values = all(e.plain == e.g_plain for e in self._stages if e.to_g)
+
     def run(self, x: np.ndarray, signals: np.ndarray, t: float, h: float, advance: bool) -> np.ndarray:
         """Evaluate the fixed-point map once at iterate `x`; returns G(x) (a buffer the next sweep reuses)."""
         g = self.g
         rollback = self.rollback
-        for e in self._stages:
-            timing = e.timing
-            if e.send is not None:
-                buf = e.buffer
-                if e.from_x:
-                    buf[e.x_pos] = x[e.x_idx]
-                for source, pos, out_pos, scale, offset, plain in e.forward:
-                    if plain:
-                        buf[pos] = source[out_pos]
-                    else:
-                        buf[pos] = scale * source[out_pos] + offset
-                if e.signalled:
-                    buf[e.signal_pos] = signals[e.signal_idx]
+        for buf, x_copy, forward, signal, send, timing, do_step, read_into, out, to_g in self._steps:
+            if send is not None:
+                if x_copy is not None:
+                    x_pos, x_idx = x_copy
+                    buf[x_pos] = x if x_idx is None else x[x_idx]
+                if forward is not None:
+                    for source, pos, out_pos, scale, offset, plain in forward:
+                        if plain:
+                            buf[pos] = source[out_pos]
+                        else:
+                            buf[pos] = scale * source[out_pos] + offset
+                if signal is not None:
+                    buf[signal[0]] = signals[signal[1]]
                 if timing is None or not advance:
-                    e.send()
+                    send()
                 else:
                     timing.before_step(buf, h)  # held step mean, or u(t) and its slope
             if advance:
-                e.inst.do_step(t, h, rollback)
-                if timing is not None and e.send is not None:
-                    e.send()  # u(t+h) at t+h: outputs with direct feedthrough see the end values
-            if e.outputs is not None:
-                out = e.view
-                e.outputs.read_into(out)
-                if e.to_g:
-                    if e.g_plain:
-                        g[e.g_pos] = out[e.g_out]
+                do_step(t, h, rollback)
+                if timing is not None and send is not None:
+                    send()  # u(t+h) at t+h: outputs with direct feedthrough see the end values
+            if read_into is not None:
+                read_into(out)
+                if to_g is not None:
+                    g_pos, g_out, g_scale, g_offset = to_g
+                    if g_scale is None:
+                        g[g_pos] = out[g_out]
                     else:
-                        g[e.g_pos] = e.g_scale * out[e.g_out] + e.g_offset
+                        g[g_pos] = g_scale * out[g_out] + g_offset
         read = self.read  # one sum (NaN/inf propagate); the per-variable search only on failure
         if self._small_read:
             self.read_list = listed = read.tolist()  # also what the Eq. 21 pairs are measured on
@@ -466,6 +507,16 @@ class Sweep:
             elif e.mapped:
                 c[e.out_conn] = e.scale * e.view[e.out_pos] + e.offset
         return c
+
+    def accepted_iterate(self) -> np.ndarray:
+        """The iterated connections' values after the last sweep: `values_now()[iterated]`, bit for bit.
+
+        That is G(x) itself (the buffer `g`, valid until the next sweep) when every stage maps the
+        outputs that feed it as `values_now` does, which is the usual case (unit scales, no offsets).
+        """
+        if self._g_is_values:
+            return self.g
+        return self.values_now()[self.iterated]
 
     def read_outputs(self) -> np.ndarray:
         """Read every instance's outputs (no inputs set) into the connection values (a copy)."""

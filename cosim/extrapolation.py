@@ -1,4 +1,7 @@
-"""Predictor of the first iterate of a step from the accepted values of past steps."""
+"""Predictor of the first iterate of a step from the accepted values of past steps.
+
+The scheme gives it the iterated entries only (the predictor of the others is never used).
+"""
 
 from __future__ import annotations
 

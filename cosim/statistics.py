@@ -27,7 +27,7 @@ class CallStats:
         return {"calls": dict(self.calls), "seconds": dict(self.seconds)}
 
 
-@dataclass
+@dataclass(slots=True)
 class StepStats:
     """What one accepted communication step cost and how well it converged.
 

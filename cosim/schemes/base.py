@@ -146,23 +146,30 @@ class CouplingScheme(ABC):
             if ok or iterations >= self.max_iterations:
                 break
             x = x + r
-        stats = StepStats(
-            step=0,
-            time=t0,
-            iterations=iterations,
-            residual=residual,
-            compatibility=compat,
-            converged=ok,
-            accepted_unconverged=not ok,
-        )
-        if not ok:
-            self._not_converged(stats, "the initial algebraic loop")
-        return stats
+        return self._outcome(0, t0, iterations, residual, compat, ok, "the initial algebraic loop")
 
     def accept_initial(self, t0: float) -> None:
         """After exitInitializationMode: the values at t0 start the predictor's history."""
-        self.extrapolation.push(t0, self.read_outputs())
+        self.extrapolation.push(t0, self.read_outputs()[self._take])
         self._accept_inputs()
+
+    def _outcome(
+        self,
+        step: int,
+        time: float,
+        iterations: int,
+        residual: float,
+        compat: float,
+        ok: bool,
+        what: str | None,
+    ) -> StepStats:
+        """The statistics of a finished step (or of the initial loop, step 0); unless `what` is None
+        (an explicit step, accepted as it is), an unconverged one raises or warns (`_not_converged`)."""
+        rollbacks = iterations - 1 if self.iterative and step else 0
+        stats = StepStats(step, time, iterations, residual, compat, rollbacks, ok, not ok)
+        if not ok and what is not None:
+            self._not_converged(stats, what)
+        return stats
 
     # ---------------------------------------------------------------- one step
 
@@ -178,21 +185,14 @@ class CouplingScheme(ABC):
     def _step(self, t: float, h: float, step_index: int) -> StepStats:
         t_end = t + h
         signals = self.graph.signal_values(t_end)
-        x = self.extrapolation.predict(t_end)[self._take]  # of a new array
+        x = self.extrapolation.predict(t_end)  # the iterated entries only, a new array
         if not self.iterative:
             g = self._sweep(x, signals, t, h, advance=True)
             _, residual, compat, ok = self._measure(x, g)
-            self.extrapolation.push(t_end, self.sweep.values_now())
+            stats = self._outcome(step_index, t_end, 1, residual, compat, ok, None)  # accepted as it is
+            self.extrapolation.push(t_end, self.sweep.accepted_iterate())
             self._accept_inputs()
-            return StepStats(
-                step=step_index,
-                time=t_end,
-                iterations=1,
-                residual=residual,
-                compatibility=compat,
-                converged=ok,
-                accepted_unconverged=not ok,
-            )
+            return stats
         instances = self.instances
         for inst in instances:
             inst.save_state()
@@ -214,21 +214,9 @@ class CouplingScheme(ABC):
             if (ok and iterations >= least) or iterations >= most:
                 break
             x = next_iterate(x, r)
-        rollbacks = iterations - 1
-        stats = StepStats(
-            step=step_index,
-            time=t_end,
-            iterations=iterations,
-            residual=residual,
-            compatibility=compat,
-            rollbacks=rollbacks,
-            converged=ok,
-            accepted_unconverged=not ok,
-        )
-        if not ok:
-            self._not_converged(stats, f"step {step_index}")
+        stats = self._outcome(step_index, t_end, iterations, residual, compat, ok, f"step {step_index}")
         self.acceleration.step_converged()
-        self.extrapolation.push(t_end, self.sweep.values_now())
+        self.extrapolation.push(t_end, self.sweep.accepted_iterate())
         self._accept_inputs()
         return stats
 
