@@ -69,7 +69,8 @@ class _Wheel:
         self.max_outside: float | None = None
         self.min_outside: float | None = None
 
-    def add(self, k: int, t: float, h: float, values: dict[str, float]) -> None:
+    def add(self, k: int, t: float, h: float, values: dict[str, float], x: float | None) -> None:
+        """Step k at time t: the recorded `values` by column name, `x` this axle's path position."""
         f = values[self.force]
         if len(self._buffer) == self._buffer.maxlen:
             self._settle(*self._buffer[0])
@@ -85,7 +86,6 @@ class _Wheel:
             self.out_time += h
         if self.touch_prev and not touch:
             self.lift_offs += 1
-        x = float(self.kinematics.positions(t)[self.axle]) if self.kinematics is not None else None
         if self.rigid and k > 0:
             if touch and not self.touch_prev:
                 self._event("landing", t - 0.5 * h, x if x is not None else float("nan"))
@@ -202,13 +202,21 @@ class ContactMonitor:
         self.columns = sorted({c for w in self.wheels for c in (w.force, w.contact, w.static) if c})
         self.plan = plan
 
-    def sample(self, k: int, t: float, value) -> None:
-        """Step k at time t; `value(name)` gives the current value of a recorded column."""
+    def sample(self, k: int, t: float, values_of) -> None:
+        """Step k at time t; `values_of(names)` gives the current values of recorded columns (a list)."""
         if not self.wheels:
             return
-        values = {c: value(c) for c in self.columns}
+        values = dict(zip(self.columns, values_of(self.columns)))
+        positions: dict[int, list[float]] = {}  # each vehicle's axle positions, once per step
         for w in self.wheels:
-            w.add(k, t, self.h, values)
+            kin = w.kinematics
+            x = None
+            if kin is not None:
+                at = positions.get(id(kin))
+                if at is None:
+                    at = positions[id(kin)] = kin.positions(t).tolist()
+                x = at[w.axle]
+            w.add(k, t, self.h, values, x)
 
     def summary(self) -> dict[str, Any]:
         for w in self.wheels:

@@ -25,7 +25,7 @@ from cosim import fmu_archive, pythonfmu_exit
 from cosim.errors import FmuError
 from cosim.fmi_adapters import FmiAdapter, LogSink, adapter_class
 from cosim.model_description import PARAMETER_CAUSALITIES, REAL_TYPES, ModelDescriptionView
-from cosim.statistics import CallStats
+from cosim.statistics import CallCounter, CallStats
 
 LOG_LINES = 20
 
@@ -141,6 +141,9 @@ class FmuInstance:
         self.fmi_version = adapter.version
         self.adapter = adapter
         self.stats = CallStats()
+        self._step_count = self.stats.counter("do_step")  # updated inline on the hot paths
+        self._get_state_count = self.stats.counter("get_state")
+        self._set_state_count = self.stats.counter("set_state")
         self.log = log  # the FMU's recent log lines (filled by its logger callback)
         self._slave = adapter.slave
         self._component = adapter.component
@@ -153,6 +156,7 @@ class FmuInstance:
             self.do_step = self._do_step_reporting  # type: ignore[method-assign]
         self._raw_get_state, self._raw_set_state = adapter.get_state, adapter.set_state
         self._raw_free_state = adapter.free_state
+        self._new_state = adapter.new_state
 
     # ---------------------------------------------------------------- loading
 
@@ -265,7 +269,11 @@ class FmuInstance:
         """doStep(t, h); `rollback` = the master may restore an earlier state afterwards."""
         start = perf_counter()
         status = self._raw_do_step(self._component, t, h, 0 if rollback else 1)
-        self.stats.add("do_step", perf_counter() - start)
+        seconds = perf_counter() - start
+        count = self._step_count
+        count.calls += 1
+        count.seconds += seconds
+        self.stats.total_seconds += seconds
         if status > 1:
             self._step_failed(status, t, h)
 
@@ -290,11 +298,15 @@ class FmuInstance:
         """Save the current state, freeing the previous snapshot first (one handle per instance)."""
         if self._state is not None:
             self._free_state()
-        state = self.adapter.new_state()
+        state = self._new_state()
         ref = ctypes.byref(state)
         start = perf_counter()
         status = self._raw_get_state(self._component, ref)
-        self.stats.add("get_state", perf_counter() - start)
+        seconds = perf_counter() - start
+        count = self._get_state_count
+        count.calls += 1
+        count.seconds += seconds
+        self.stats.total_seconds += seconds
         if status > 1:
             self._check(status, "getFMUstate")
         self._state = state
@@ -303,7 +315,11 @@ class FmuInstance:
         """Restore the snapshot of the last save_state (it stays valid for further restores)."""
         start = perf_counter()
         status = self._raw_set_state(self._component, self._state)
-        self.stats.add("set_state", perf_counter() - start)
+        seconds = perf_counter() - start
+        count = self._set_state_count
+        count.calls += 1
+        count.seconds += seconds
+        self.stats.total_seconds += seconds
         if status > 1:
             self._check(status, "setFMUstate")
 
@@ -441,17 +457,19 @@ class VariableGroup:
         self._partial = len(set(positions)) < total
         adapter = instance.adapter
         self._get, self._set = adapter.get_reals, adapter.set_reals
+        self._stats = instance.stats
+        self._get_count, self._set_count = self._stats.counter("get"), self._stats.counter("set")
         self._args = adapter.real_args(self._vr, self._n_vr, self._buffer, total)
         self.view = self._view if self._identity else None  # identity groups: write inputs here, then flush()
 
     def get(self) -> np.ndarray:
         """Current values, in the order of `names` (a new array)."""
-        self._transfer("get", self._get)
+        self._transfer(self._get_count, self._get)
         return self._view.copy() if self._identity else self._view[self._index]
 
     def read_into(self, out: np.ndarray) -> None:
         """Current values, in the order of `names`, written into `out` (no new array)."""
-        self._transfer("get", self._get)
+        self._transfer(self._get_count, self._get)
         if self._identity:
             out[:] = self._view
         else:
@@ -463,19 +481,23 @@ class VariableGroup:
             self._view[:] = values
         else:
             if self._partial:
-                self._transfer("get", self._get)
+                self._transfer(self._get_count, self._get)
             self._view[self._index] = values
-        self._transfer("set", self._set)
+        self._transfer(self._set_count, self._set)
 
     def flush(self) -> None:
         """Write the values placed in `view` (identity groups only): set() without the copy."""
-        self._transfer("set", self._set)
+        self._transfer(self._set_count, self._set)
 
-    def _transfer(self, kind: str, function) -> None:
+    def _transfer(self, count: CallCounter, function) -> None:
         start = perf_counter()
         status = function(*self._args)
-        self.instance.stats.add(kind, perf_counter() - start)
+        seconds = perf_counter() - start
+        count.calls += 1
+        count.seconds += seconds
+        self._stats.total_seconds += seconds
         if status > 1:
+            kind = "get" if count is self._get_count else "set"
             self.instance._fail(status, f"{kind} of {', '.join(self.names)}")
 
     def __len__(self) -> int:

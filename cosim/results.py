@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from cosim.coupling import as_index
 from cosim.result_store import RowStore, read_store, write_csv, write_store_index
 
 RESULTS_CSV = "results.csv"
@@ -171,8 +172,13 @@ class Recorder:
             variables = list(dict.fromkeys(self.columns[j].variable for j in cols))
             group = inst.group(variables)
             where = np.array([variables.index(self.columns[j].variable) for j in cols], dtype=np.intp)
-            self._reads.append((group, np.array(cols, dtype=np.intp), where))
+            # read into a buffer of the group's own; index arrays as slices where they step evenly
+            read_into = getattr(group, "read_into", None)  # a FmuInstance's group; stand-ins may only get()
+            if read_into is None:
+                read_into = lambda out, group=group: out.__setitem__(slice(None), group.get())
+            self._reads.append((read_into, np.zeros(len(variables)), as_index(cols), as_index(where)))
         self._scale = np.array([c.scale for c in self.columns], dtype=float)
+        self._unscaled = bool(np.all(self._scale == 1.0))  # x * 1.0 is x: only the offset is added
         self._offset = np.array([c.offset for c in self.columns], dtype=float)
         self._written = np.array([j for j, c in enumerate(self.columns) if c.write], dtype=np.intp)
         self._all_written = len(self._written) == len(self.columns)  # then a row is `current` as it is
@@ -182,6 +188,7 @@ class Recorder:
         self.extrema = Extrema(len(self.columns))
         self.convergence = ConvergenceTally()
         self._index = {c.name: j for j, c in enumerate(self.columns)}
+        self._positions: dict[tuple[str, ...], np.ndarray] = {}  # see values()
         self._current = np.zeros(len(self.columns))
         self._row = np.zeros(1 + len(self._written))  # time, written columns
         self.steps = 0
@@ -206,10 +213,12 @@ class Recorder:
     def sample(self, step: int, t: float) -> None:
         """Read every column at the end of step `step` (0 = the initial state at t0)."""
         current = self._current
-        for group, cols, where in self._reads:
-            current[cols] = group.get()[where]
-        current *= self._scale
-        current += self._offset
+        for read_into, buffer, cols, where in self._reads:
+            read_into(buffer)
+            current[cols] = buffer[where]
+        if not self._unscaled:
+            current *= self._scale
+        current += self._offset  # always: -0.0 + 0.0 is +0.0, as the rows have always had it
         self.extrema.add(current)
         if step % self.decimation == 0 or step == self.n_steps:
             row = self._row
@@ -245,6 +254,14 @@ class Recorder:
     def value(self, name: str) -> float:
         """The current (last sampled) value of a column, written or summary-only."""
         return float(self._current[self._index[name]])
+
+    def values(self, names: Sequence[str]) -> list[float]:
+        """The current values of several columns (their positions looked up once per list of names)."""
+        key = tuple(names)
+        where = self._positions.get(key)
+        if where is None:
+            where = self._positions[key] = np.array([self._index[n] for n in key], dtype=np.intp)
+        return self._current[where].tolist()
 
     def extremum(self, name: str) -> dict[str, float]:
         j = self._index[name]

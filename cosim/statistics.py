@@ -8,20 +8,48 @@ from dataclasses import asdict, dataclass, field
 CALL_KINDS = ("do_step", "get", "set", "get_state", "set_state", "free_state", "setup")
 
 
-class CallStats:
-    """Number of calls and seconds spent in each kind of FMI call of one FMU instance."""
+class CallCounter:
+    """Calls and seconds of one kind of FMI call: the hot paths add to it without a method call."""
 
-    __slots__ = ("calls", "seconds", "total_seconds")
+    __slots__ = ("calls", "seconds")
 
     def __init__(self) -> None:
-        self.calls = dict.fromkeys(CALL_KINDS, 0)
-        self.seconds = dict.fromkeys(CALL_KINDS, 0.0)
-        self.total_seconds = 0.0  # sum of `seconds`, kept running (read twice per step by the master)
+        self.calls = 0
+        self.seconds = 0.0
+
+
+class CallStats:
+    """Number of calls and seconds spent in each kind of FMI call of one FMU instance.
+
+    Every call is counted and timed (perf_counter around the raw call: the seconds include the
+    ctypes call itself, not the Python that prepares it). `counter(kind)` is the running
+    `CallCounter` of a kind, which the FMU wrapper updates inline together with `total_seconds`.
+    """
+
+    __slots__ = ("_counters", "total_seconds")
+
+    def __init__(self) -> None:
+        self._counters = {kind: CallCounter() for kind in CALL_KINDS}
+        self.total_seconds = 0.0  # sum of the seconds, kept running (read twice per step by the master)
+
+    def counter(self, kind: str) -> CallCounter:
+        return self._counters[kind]
 
     def add(self, kind: str, seconds: float) -> None:
-        self.calls[kind] += 1
-        self.seconds[kind] += seconds
+        counter = self._counters[kind]
+        counter.calls += 1
+        counter.seconds += seconds
         self.total_seconds += seconds
+
+    @property
+    def calls(self) -> dict[str, int]:
+        """Calls per kind (a new dict)."""
+        return {kind: c.calls for kind, c in self._counters.items()}
+
+    @property
+    def seconds(self) -> dict[str, float]:
+        """Seconds per kind (a new dict)."""
+        return {kind: c.seconds for kind, c in self._counters.items()}
 
     def as_dict(self) -> dict:
         return {"calls": dict(self.calls), "seconds": dict(self.seconds)}

@@ -43,6 +43,7 @@ class IQNILS(Acceleration):
         self._last_xt: np.ndarray | None = None
         self.last_qr: FilteredQR | None = None
         self._stacked: tuple[np.ndarray, np.ndarray, list[np.ndarray]] | None = None  # see _stack
+        self._neg_weights: np.ndarray | None = None  # -weights, while the weights stay (one step)
 
     def next_iterate(self, x: np.ndarray, residual: np.ndarray) -> np.ndarray:
         self._observe(x)
@@ -61,12 +62,23 @@ class IQNILS(Acceleration):
         v = v_all * weights[:, None]  # (m × columns)
         qr = qr_filter(v, self.filter_threshold)
         self.last_qr = qr
-        if qr.kept.size == 0:
+        k = qr.kept.size
+        if k == 0:
             return x + self.initial_relaxation * residual
-        alpha = qr.solve(-weights * residual)
-        # kept is increasing, so all kept means every column in order: the stacked W as built
-        w = w_all if qr.kept.size == len(w_cols) else np.array([w_cols[j] for j in qr.kept]).T
+        if self._neg_weights is None:
+            self._neg_weights = -weights  # (-w) * r is -(w * r) exactly: the sign does not round
+        alpha = qr.solve(self._neg_weights * residual)
+        # the first k columns (the usual case): a view of the stacked W, laid out as a copy would be
+        w = (
+            (w_all if k == len(w_cols) else w_all[:, :k])
+            if qr.prefix
+            else np.array([w_cols[j] for j in qr.kept]).T
+        )
         return x_tilde + w @ alpha
+
+    def setup(self, quantities) -> None:
+        super().setup(quantities)
+        self._neg_weights = None  # a new scaling
 
     def _stack(self) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]] | None:
         """V and W of this step's and the reused columns, stacked once until the columns change."""
@@ -87,6 +99,7 @@ class IQNILS(Acceleration):
             self._stacked = None  # this step's columns leave (and may come back as reused ones)
         self._v, self._w = [], []
         self._last_r = self._last_xt = None
+        self._neg_weights = None  # the scaling has new weights
 
     @property
     def columns(self) -> int:

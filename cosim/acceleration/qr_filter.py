@@ -27,6 +27,7 @@ class FilteredQR:
     kept: np.ndarray
     q: np.ndarray
     r: np.ndarray
+    prefix: bool = False  # kept is 0, 1, ..., k-1: V[:, kept] is the view V[:, :k]
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """Least-squares α minimising |V[:, kept] α − rhs|."""
@@ -47,11 +48,13 @@ def qr_filter(v: np.ndarray, threshold: float) -> FilteredQR:
     candidates = [j for j, norm in enumerate(norms) if norm > 0.0]  # plain floats: a few columns only
     while candidates:
         kept = candidates[:m]
-        q, r = householder_qr(v if len(kept) == n else v[:, kept])  # LAPACK gets a copy either way
+        k = len(kept)
+        prefix = kept[-1] == k - 1  # increasing: the first k columns
+        q, r = householder_qr(v[:, :k] if prefix else v[:, kept])  # LAPACK gets a copy either way
         diagonal = r.diagonal().tolist()
         bad = [i for i, (d, j) in enumerate(zip(diagonal, kept)) if abs(d) < threshold * norms[j]]
         if not bad:
-            return FilteredQR(kept=np.array(kept, dtype=np.intp), q=q, r=r)
+            return FilteredQR(kept=np.array(kept, dtype=np.intp), q=q, r=r, prefix=prefix)
         del candidates[bad[0]]
     return FilteredQR(kept=np.zeros(0, dtype=np.intp), q=np.zeros((m, 0)), r=np.zeros((0, 0)))
 

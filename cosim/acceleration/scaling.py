@@ -22,7 +22,9 @@ class QuantityScaling:
         n = len(quantities)
         # a quantity's entries as a slice when they are all of them (the values themselves, no copy)
         self._groups: list[slice | np.ndarray] = [
-            slice(0, n) if len(names) == 1 else np.array([i for i, q in enumerate(quantities) if q == name], dtype=np.intp)
+            slice(0, n)
+            if len(names) == 1
+            else np.array([i for i, q in enumerate(quantities) if q == name], dtype=np.intp)
             for name in names
         ]
         self.weights = np.ones(len(quantities))

@@ -1,0 +1,199 @@
+"""The master's cheaper hot paths give the iterates and values of the plain formulations, bit for bit.
+
+Checked: IQN-ILS (cached -W, the first k stacked columns as views) against the textbook
+formulation written out here, over steps with column reuse and filter drops; `Sweep.accepted_iterate`
+(G(x) handed to the predictor) against `values_now()[iterated]`, including the -0.0 that a scaled
+stage turns into +0.0; the predictor on the iterated entries against the full-vector one; the
+call counters against the calls made.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cosim.acceleration import IQNILS
+from cosim.acceleration.qr_filter import qr_filter
+from cosim.connections import Connection
+from cosim.coupling import CouplingGraph
+from cosim.statistics import CallStats
+
+
+class TextbookIQNILS(IQNILS):
+    """IQN-ILS as first written: V and W stacked, weighted and sliced anew at every call."""
+
+    def next_iterate(self, x, residual):
+        self._observe(x)
+        x_tilde = x + residual
+        if self._last_r is not None:
+            self._v.insert(0, residual - self._last_r)
+            self._w.insert(0, x_tilde - self._last_xt)
+        self._last_r, self._last_xt = residual.copy(), x_tilde
+        v_cols, w_cols = list(self._v), list(self._w)
+        for past_v, past_w in reversed(self._past):
+            v_cols += past_v
+            w_cols += past_w
+        if not v_cols:
+            return x + self.initial_relaxation * residual
+        weights = self.scaling.weights
+        qr = qr_filter(np.array(v_cols).T * weights[:, None], self.filter_threshold)
+        self.last_qr = qr
+        if qr.kept.size == 0:
+            return x + self.initial_relaxation * residual
+        alpha = qr.solve(-weights * residual)
+        return x_tilde + np.array([w_cols[j] for j in qr.kept]).T @ alpha
+
+
+def _fixed_point_runs(m: int, filter_threshold: float, steps: int = 12):
+    """Iterates of both implementations on a nonlinear contraction whose data drift from step to step."""
+    rng = np.random.default_rng(m)
+    a = 0.6 * rng.standard_normal((m, m)) / math.sqrt(m)
+    quantities = ["force" if i % 2 else "displacement" for i in range(m)]
+    scale = np.where(np.arange(m) % 2 == 1, 1e5, 1e-3)  # mixed units: the weights matter
+    runs = []
+    for make in (IQNILS, TextbookIQNILS):
+        acc = make(initial_relaxation=0.5, reuse=3, filter_threshold=filter_threshold)
+        acc.setup(quantities)
+        x = scale * 0.1
+        seen, prefixes = [], set()
+        for step in range(steps):
+            b = scale * np.sin(0.3 * step + np.arange(m))
+
+            def g(x, b=b):
+                return scale * (a @ (x / scale) + 0.05 * np.tanh(x / scale)) + b
+
+            for _ in range(8):
+                x = acc.next_iterate(x, g(x) - x)
+                seen.append(x.copy())
+                if acc.last_qr is not None:
+                    prefixes.add(acc.last_qr.prefix)
+            acc.step_converged()
+        runs.append((seen, prefixes))
+    return runs
+
+
+@pytest.mark.parametrize("m, threshold", [(2, 1e-8), (6, 1e-8), (12, 0.3), (40, 0.5)])
+def test_iqn_ils_gives_the_textbook_iterates_bit_for_bit(m, threshold):
+    (fast, prefixes), (reference, _) = _fixed_point_runs(m, threshold)
+    assert len(fast) == len(reference)
+    for k, (a, b) in enumerate(zip(fast, reference)):
+        assert np.array_equal(a, b), f"iterate {k} differs by {np.max(np.abs(a - b))}"
+    assert True in prefixes  # the view of the first k columns was taken
+    if threshold > 0.1:
+        assert False in prefixes  # and a column inside the stack was dropped (the copied W)
+
+
+def test_iqn_ils_takes_the_new_weights_of_every_step():
+    # a -W cached over two steps would leave the first iterate of the second step on old weights
+    acc, ref = IQNILS(reuse=2), TextbookIQNILS(reuse=2)
+    for s in (acc, ref):
+        s.setup(["d", "d"])
+    for step, level in enumerate((1.0, 1e3)):
+        x = np.array([level, -2.0 * level])
+        for _ in range(3):
+            r = np.array([0.5, 0.25]) * level - 0.3 * x
+            xa, xb = acc.next_iterate(x, r), ref.next_iterate(x, r)
+            assert np.array_equal(xa, xb), step
+            x = xa
+        acc.step_converged()
+        ref.step_converged()
+
+
+class _Group:
+    def __init__(self, inst, names):
+        self.inst, self.names = inst, tuple(names)
+        self.index = np.array([inst.names.index(n) for n in names], dtype=np.intp)
+        self.view = None
+
+    def __len__(self):
+        return len(self.names)
+
+    def set(self, values):
+        self.inst.values[self.index] = values
+
+    def read_into(self, out):
+        out[:] = self.inst.values[self.index]
+
+
+class _Var:
+    def __init__(self, causality):
+        self.causality, self.variability = causality, "continuous"
+
+
+class _Stub:
+    input_timing = "end_of_step"
+
+    def __init__(self, name, inputs, outputs, step):
+        self.name, self.inputs, self.names = name, list(inputs), list(inputs) + list(outputs)
+        self.values = np.zeros(len(self.names))
+        self._step = step
+
+    def variable(self, name):
+        return _Var("input" if name in self.inputs else "output")
+
+    def group(self, names):
+        return _Group(self, names)
+
+    def do_step(self, t, h, rollback):
+        self._step(self.values)
+
+
+def _graph(offset: float, self_loop: bool):
+    def a_step(v):  # inputs u0, u1; outputs y0, y1 (y1 = -0.0 for u1 >= 0)
+        v[2], v[3] = 2.0 * v[0] + 1.0, -0.0 * v[1] if v[1] >= 0 else v[1]
+
+    def b_step(v):  # inputs p, q; outputs z0, z1 (z1 = -0.0 for q >= 0)
+        v[2], v[3] = 0.5 * v[0] - 1.0, -0.0 if v[1] >= 0 else v[1]
+
+    a = _Stub("a", ["u0", "u1"], ["y0", "y1"], a_step)
+    b = _Stub("b", ["p", "q"], ["z0", "z1"], b_step)
+    conns = [Connection("a", "y0", "b", "p", scale=-2.0, offset=offset)]  # stage a is not plain
+    if self_loop:  # a plain connection of stage a that goes back in the order [a, b]: iterated
+        conns += [Connection("a", "y1", "a", "u1"), Connection("b", "z0", "a", "u0")]
+        backward = [1, 2]
+    else:
+        conns += [
+            Connection("a", "y1", "b", "q"),
+            Connection("b", "z0", "a", "u0"),
+            Connection("b", "z1", "a", "u1"),
+        ]
+        backward = [2, 3]
+    return CouplingGraph([a, b], conns), backward
+
+
+@pytest.mark.parametrize("offset", [0.0, 3.0])
+@pytest.mark.parametrize("self_loop", [False, True])
+@pytest.mark.parametrize("jacobi", [False, True])
+def test_the_accepted_iterate_is_values_now_of_the_iterated_connections(offset, self_loop, jacobi):
+    graph, backward = _graph(offset, self_loop)
+    iterated = np.arange(graph.size) if jacobi else np.array(backward)
+    sweep = graph.sweep(["a", "b"], iterated, reads_latest=not jacobi, rollback=True)
+    x = np.zeros(iterated.size)
+    signs_differ = False
+    for t in range(4):
+        sweep.run(x, np.empty(0), 0.1 * t, 0.1, True)
+        fast = sweep.accepted_iterate().copy()
+        reference = sweep.values_now()[sweep.iterated]
+        assert np.array_equal(fast.view(np.int64), reference.view(np.int64))  # the sign of zero too
+        signs_differ |= not np.array_equal(sweep.g.view(np.int64), reference.view(np.int64))
+        x = x * 0.5 + 0.125 * (t % 2)
+    # G(x) is handed over as it is unless a scaled stage feeds the iterate through a plain connection:
+    # there g keeps a -0.0 that values_now makes +0.0 (1.0 * -0.0 + 0.0), and the copy goes through values_now
+    mixed = self_loop and not jacobi
+    assert sweep._g_is_values == (not mixed)
+    assert signs_differ == mixed
+
+
+def test_call_counters_count_every_call_and_sum_their_seconds():
+    stats = CallStats()
+    count = stats.counter("get")
+    for k in range(5):
+        count.calls += 1
+        count.seconds += 0.5 * k
+        stats.total_seconds += 0.5 * k
+    stats.add("do_step", 1.0)
+    assert stats.calls["get"] == 5 and stats.calls["do_step"] == 1 and stats.calls["set"] == 0
+    assert stats.seconds["get"] == 5.0 and stats.total_seconds == 6.0
+    assert stats.as_dict()["calls"]["get"] == 5
