@@ -46,7 +46,7 @@ if "--tree" in sys.argv:
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import systems  # noqa: E402
-from measure import CoupledSystem, tolerance_options  # noqa: E402
+from measure import CoupledSystem, close_run, tolerance_options  # noqa: E402
 
 from cosim.master import Master  # noqa: E402
 
@@ -88,10 +88,7 @@ def bridge_calls(doc: dict, steps: int, bridge: str = "bridge", **overrides) -> 
         out["bridge_per_step_us"] = sum(1e6 * (inst.stats.seconds[k] - seconds0[k]) for k in KINDS) / steps
         return out
     finally:
-        if master is not None:
-            master.terminate()
-        for i in instances:
-            i.terminate()
+        close_run(master, instances)
 
 
 def core_costs(repeats: int = 2000, n_contacts: int = 2) -> dict:
@@ -256,13 +253,16 @@ def _median_dicts(values: list):
 
 def table(before: dict, after: dict) -> str:
     """The per-call table of the closing note: µs per call before/after and the ratio."""
-    rows = [
-        ("bridge doStep (Example 2)", ("example2", "do_step_us")),
-        ("bridge getReal", ("example2", "get_us")),
-        ("bridge setReal", ("example2", "set_us")),
-        ("bridge getFMUstate", ("example2", "get_state_us")),
-        ("bridge setFMUstate", ("example2", "set_state_us")),
-        ("bridge freeFMUstate", ("example2", "free_state_us")),
+    calls = {
+        "doStep (Example 2)": "do_step",
+        "getReal": "get",
+        "setReal": "set",
+        "getFMUstate": "get_state",
+        "setFMUstate": "set_state",
+        "freeFMUstate": "free_state",
+    }
+    rows = [(f"bridge {label}", ("example2", f"{kind}_us")) for label, kind in calls.items()]
+    rows += [
         ("bridge, all calls per step (Example 2)", ("example2", "bridge_per_step_us")),
         ("core step, 2 contacts", ("core", "step_us")),
         ("core get_state", ("core", "get_state_us")),

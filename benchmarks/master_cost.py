@@ -4,7 +4,7 @@ Two stand-in instances with the interface the master uses (`FmuInstance`/`Variab
 buffers, get/set, doStep, state save/restore) and the shape of Example 2: a "car" with 2 road
 inputs and 16 outputs (wheel positions, contact forces, contact displacements, 10 more), a
 "bridge" with 4 inputs (positions and forces) and 6 outputs (2 contact displacements, 4 more),
-coupled Gauss–Seidel with Aitken and the Eq. 21 pairs. Their "physics" is a linear contraction
+coupled Gauss–Seidel with Aitken (`--acceleration iqn_ils`: the default coupling) and the Eq. 21 pairs. Their "physics" is a linear contraction
 (the bridge displacement is a flexibility times the force, the force a stiffness times the
 penetration) so that a step takes 3–4 iterations like Example 2. Every FMI-like call is a few
 Python operations; their own cost (the same calls without the master) is measured after the run
@@ -104,7 +104,7 @@ for k in range(2):
               Connection("car", f"contact_force[{k}]", "bridge", f"contact_force[{k}]", "force"),
               Connection("bridge", f"contact_w[{k}]", "car", f"road_w[{k}]", "displacement")]
 options = CouplingOptions(
-    order=["car", "bridge"], acceleration="aitken",
+    order=["car", "bridge"], acceleration=sys.argv[3],
     tolerances={"displacement": Tolerance(atol=1e-14), "force": Tolerance(atol=1e-4, rtol=1e-10), "position": Tolerance(atol=1e-9)},
     compatibility=[("car", "contact_z[0]", "bridge", "contact_w[0]"), ("car", "contact_z[1]", "bridge", "contact_w[1]")],
     compatibility_tol=1e-12,
@@ -139,9 +139,12 @@ print(json.dumps({"tree": sys.argv[1], "us_per_iteration": 1e6 * (cpu - stub) / 
 """
 
 
-def measure(tree: str, steps: int) -> dict:
+def measure(tree: str, steps: int, acceleration: str = "aitken") -> dict:
     out = subprocess.run(
-        [sys.executable, "-c", CHILD, tree, str(steps)], capture_output=True, text=True, check=True
+        [sys.executable, "-c", CHILD, tree, str(steps), acceleration],
+        capture_output=True,
+        text=True,
+        check=True,
     )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -153,21 +156,28 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("trees", nargs="*", default=[str(HERE.parent)])
     parser.add_argument("--steps", type=int, default=5000)
     parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument(
+        "--acceleration", default="aitken", help="aitken (the reference figure), iqn_ils (the default), ..."
+    )
     args = parser.parse_args(argv)
     runs: dict[str, list[dict]] = {t: [] for t in args.trees}
     for _ in range(args.rounds):
         for tree in args.trees:
-            runs[tree].append(measure(tree, args.steps))
+            runs[tree].append(measure(tree, args.steps, args.acceleration))
     medians = {t: statistics.median(r["us_per_iteration"] for r in rs) for t, rs in runs.items()}
+    least = {t: min(r["us_per_iteration"] for r in rs) for t, rs in runs.items()}
     for tree, rs in runs.items():
         each = ", ".join(format(r["us_per_iteration"], ".1f") for r in rs)
         print(
-            f"{tree}: {medians[tree]:.2f} µs per iteration (median of {len(rs)}; "
+            f"{tree}: {medians[tree]:.2f} µs per iteration (median of {len(rs)}, least {least[tree]:.2f}; "
             f"{rs[0]['mean_iterations']:.3f} iterations per step; all: {each})"
         )
     if len(args.trees) == 2:
         a, b = args.trees
-        print(f"ratio {b} / {a}: {medians[b] / medians[a]:.3f}")
+        print(
+            f"ratio {b} / {a}: {medians[b] / medians[a]:.3f} (medians), {least[b] / least[a]:.3f} (least: "
+            "the figure a machine shared with other jobs inflates least)"
+        )
     return 0
 
 

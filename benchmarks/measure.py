@@ -85,6 +85,14 @@ class Measurement:
         }
 
 
+def close_run(master: Master | None, instances: list) -> None:
+    """Terminate the master (if it was built) and every instance, after a measured run or its error."""
+    if master is not None:
+        master.terminate()
+    for inst in instances:
+        inst.terminate()
+
+
 class CoupledSystem:
     """A scenario dict prepared for repeated runs with different coupling options."""
 
@@ -158,10 +166,7 @@ class CoupledSystem:
                 m.time = recorder.time[: recorder.rows].copy()
             return m
         finally:
-            if master is not None:
-                master.terminate()
-            for inst in instances:
-                inst.terminate()
+            close_run(master, instances)
 
 
 def median_of(repeats: int, run: Callable[[], Measurement]) -> Measurement:

@@ -79,7 +79,7 @@ class _Wheel:
             self.f_min, self.t_min = f, t
         if f > self.f_max:
             self.f_max, self.t_max = f, t
-        if self.static is not None and np.isnan(self.q):
+        if self.static is not None and self.q != self.q:  # NaN: not read yet (a float, no numpy call)
             self.q = values[self.static]
         touch = True if self.contact is None else values[self.contact] > 0.5
         if not touch and k > 0:
@@ -107,7 +107,7 @@ class _Wheel:
 
     def _settle(self, t: float, f: float) -> None:
         """A sample no later event can reach: into the extrema outside the impulse windows."""
-        if not self._in_window(t):
+        if not (self.events and self._in_window(t)):
             self.max_outside = f if self.max_outside is None else max(self.max_outside, f)
             self.min_outside = f if self.min_outside is None else min(self.min_outside, f)
 

@@ -493,7 +493,7 @@ class Sweep:
             self.read_list = listed = read.tolist()  # also what the Eq. 21 pairs are measured on
             total = sum(listed)
         else:
-            total = read.sum()
+            total = np.add.reduce(read)  # read.sum() without its Python wrapper
         if not math.isfinite(total):
             self._non_finite(t + h if advance else t)
         return g

@@ -302,11 +302,7 @@ class FmuInstance:
         ref = ctypes.byref(state)
         start = perf_counter()
         status = self._raw_get_state(self._component, ref)
-        seconds = perf_counter() - start
-        count = self._get_state_count
-        count.calls += 1
-        count.seconds += seconds
-        self.stats.total_seconds += seconds
+        self._tally(self._get_state_count, perf_counter() - start)
         if status > 1:
             self._check(status, "getFMUstate")
         self._state = state
@@ -315,13 +311,15 @@ class FmuInstance:
         """Restore the snapshot of the last save_state (it stays valid for further restores)."""
         start = perf_counter()
         status = self._raw_set_state(self._component, self._state)
-        seconds = perf_counter() - start
-        count = self._set_state_count
+        self._tally(self._set_state_count, perf_counter() - start)
+        if status > 1:
+            self._check(status, "setFMUstate")
+
+    def _tally(self, count: CallCounter, seconds: float) -> None:
+        """Count one call of `seconds` (doStep and the variable groups do this inline: most frequent)."""
         count.calls += 1
         count.seconds += seconds
         self.stats.total_seconds += seconds
-        if status > 1:
-            self._check(status, "setFMUstate")
 
     def _free_state(self) -> None:
         ref = ctypes.byref(self._state)

@@ -209,6 +209,11 @@ class Recorder:
             self._store = RowStore(self.folder / "results.f64", ["time", *self.names])
             self._steps_store = RowStore(self.folder / "steps.f64", STEP_FIELDS)
             write_store_index(self.folder, {"results": self._store, "steps": self._steps_store})
+        # where rows go: the file stores, or the tables in memory (both take append(row))
+        self._row_sink: RowStore | GrowingTable = self._store if self._store is not None else self._rows_kept  # type: ignore[assignment]
+        self._step_sink: RowStore | GrowingTable = (
+            self._steps_store if self._steps_store is not None else self._steps_kept  # type: ignore[assignment]
+        )
 
     def sample(self, step: int, t: float) -> None:
         """Read every column at the end of step `step` (0 = the initial state at t0)."""
@@ -225,10 +230,7 @@ class Recorder:
             row[0] = t
             row[1:] = current if self._all_written else current[self._written]
             self.rows += 1
-            if self._store is not None:
-                self._store.append(row)
-            elif self._rows_kept is not None:
-                self._rows_kept.append(row)
+            self._row_sink.append(row)
 
     def log_step(self, stats: Any) -> None:
         """Record one accepted step's convergence figures (a master `StepStats`)."""
@@ -246,10 +248,7 @@ class Recorder:
             stats.iterations, stats.residual, stats.compatibility, stats.rollbacks, converged
         )
         self.steps += 1
-        if self._steps_store is not None:
-            self._steps_store.append(record)
-        elif self._steps_kept is not None:
-            self._steps_kept.append(record)
+        self._step_sink.append(record)
 
     def value(self, name: str) -> float:
         """The current (last sampled) value of a column, written or summary-only."""

@@ -21,8 +21,9 @@ class QuantityScaling:
         names = sorted(set(quantities))
         n = len(quantities)
         # a quantity's entries as a slice when they are all of them (the values themselves, no copy)
+        self._all = slice(0, n)
         self._groups: list[slice | np.ndarray] = [
-            slice(0, n)
+            self._all
             if len(names) == 1
             else np.array([i for i, q in enumerate(quantities) if q == name], dtype=np.intp)
             for name in names
@@ -43,7 +44,7 @@ class QuantityScaling:
             return
         self._ready = True
         for group in self._groups:
-            values = self._last[group]
+            values = self._last if group is self._all else self._last[group]
             norm = math.sqrt(float(values.dot(values)))  # what np.linalg.norm computes, without its checks
             self.weights[group] = 1.0 / norm if norm > 0.0 else 1.0
         self._last = None

@@ -259,7 +259,7 @@ def _dispatch(client: Any, tasks: list[CaseTask], bundle: FmuBundle, progress: b
             if bar is not None:
                 bar.update(job, advance=1, status=_status_text(record))
             yield record
-    finally:
+    finally:  # the same shape as a run's clean-up (benchmarks/measure.py close_run), other objects
         if bar is not None:
             bar.stop()
         for future in futures:
