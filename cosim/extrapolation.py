@@ -14,6 +14,9 @@ from cosim.errors import ConfigurationError
 ORDERS = {"constant": 0, "linear": 1}
 
 
+SMALL = 16  # up to this many values the linear predictor runs over Python floats (fewer numpy calls)
+
+
 class Extrapolation:
     """Constant (last value) or linear (through the last two, in time) extrapolation."""
 
@@ -22,10 +25,14 @@ class Extrapolation:
             raise ConfigurationError(f"extrapolation must be one of {sorted(ORDERS)}, got {kind!r}")
         self.kind = kind
         self._history: deque[tuple[float, np.ndarray]] = deque(maxlen=ORDERS[kind] + 1)
+        self._listed: deque[list[float]] = deque(maxlen=2)  # the last values as floats (few values only)
 
     def push(self, time: float, values: np.ndarray) -> None:
         """Record the accepted values at `time` (end of an accepted step)."""
-        self._history.append((time, np.array(values, dtype=float)))
+        kept = np.array(values, dtype=float)
+        self._history.append((time, kept))
+        if kept.size <= SMALL:
+            self._listed.append(kept.tolist())
 
     def predict(self, time: float) -> np.ndarray:
         """Predicted values at `time` (a new array)."""
@@ -35,4 +42,8 @@ class Extrapolation:
         if len(self._history) < 2:
             return v1.copy()
         t0, v0 = self._history[-2]
-        return v1 + (v1 - v0) * ((time - t1) / (t1 - t0))
+        factor = (time - t1) / (t1 - t0)
+        if v1.size <= SMALL:  # the same IEEE operations, entry by entry: a + (a - b) * factor
+            last, before = self._listed[-1], self._listed[-2]
+            return np.array([a + (a - b) * factor for a, b in zip(last, before)])
+        return v1 + (v1 - v0) * factor

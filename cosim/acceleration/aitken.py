@@ -29,9 +29,9 @@ class AitkenRelaxation(Acceleration):
             self.omega = self.initial
         else:
             delta = scaled - self._previous
-            denom = float(delta @ delta)
+            denom = float(delta.dot(delta))  # ndarray.dot: the same ddot as @, without matmul's dispatch
             if denom > 0.0:
-                self.omega = -self.omega * float(self._previous @ delta) / denom
+                self.omega = -self.omega * float(self._previous.dot(delta)) / denom
         self._previous = scaled
         return x + self.omega * residual
 

@@ -74,7 +74,7 @@ class IQNILS(Acceleration):
             if qr.prefix
             else np.array([w_cols[j] for j in qr.kept]).T
         )
-        return x_tilde + w @ alpha
+        return x_tilde + w.dot(alpha)  # ndarray.dot: the same BLAS dgemv as @, without matmul's dispatch
 
     def setup(self, quantities) -> None:
         super().setup(quantities)

@@ -33,9 +33,8 @@ class FilteredQR:
         """Least-squares α minimising |V[:, kept] α − rhs|."""
         if self.kept.size == 0:
             return np.empty(0)
-        alpha, info = lapack.dtrtrs(
-            self.r, self.q.T @ rhs
-        )  # R is triangular, well conditioned after filtering
+        # R is triangular, well conditioned after filtering; ndarray.dot is @ without matmul's dispatch
+        alpha, info = lapack.dtrtrs(self.r, self.q.T.dot(rhs))
         if info != 0:
             raise np.linalg.LinAlgError(f"triangular solve failed (LAPACK dtrtrs info {info})")
         return alpha

@@ -197,3 +197,44 @@ def test_call_counters_count_every_call_and_sum_their_seconds():
     assert stats.calls["get"] == 5 and stats.calls["do_step"] == 1 and stats.calls["set"] == 0
     assert stats.seconds["get"] == 5.0 and stats.total_seconds == 6.0
     assert stats.as_dict()["calls"]["get"] == 5
+
+
+@pytest.mark.parametrize("size", [0, 1, 2, 16, 17, 80])
+def test_the_linear_predictor_over_floats_is_the_array_formula(size):
+    from cosim.extrapolation import Extrapolation
+
+    rng = np.random.default_rng(size)
+    e = Extrapolation("linear")
+    times = [0.0, 1e-4, 2e-4, 3.5e-4]
+    history = [rng.standard_normal(size) * 10.0 ** rng.integers(-12, 6, size) for _ in times]
+    history[1][: size // 2] = -0.0
+    for t, v in zip(times, history):
+        e.push(t, v)
+        t_next = t + 1.5e-4
+        if len(e._history) == 2:
+            (t0, v0), (t1, v1) = e._history
+            expected = v1 + (v1 - v0) * ((t_next - t1) / (t1 - t0))  # the formula on arrays
+            got = e.predict(t_next)
+            assert got.dtype == np.float64 and got.shape == (size,)
+            assert np.array_equal(got.view(np.int64), expected.view(np.int64))
+
+
+def test_aitken_dot_products_are_those_of_matmul():
+    from cosim.acceleration import AitkenRelaxation
+
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 8, 33):
+        a = AitkenRelaxation(0.5)
+        a.setup(["d"] * n)
+        x = rng.standard_normal(n)
+        omegas = []
+        for _ in range(5):
+            r = rng.standard_normal(n) * 1e-3
+            prev, omega = a._previous, a.omega
+            x = a.next_iterate(x, r)
+            if prev is not None:
+                delta = a._previous - prev
+                expected = -omega * float(prev @ delta) / float(delta @ delta)
+                assert a.omega == expected
+                omegas.append(a.omega)
+        assert len(omegas) == 4
