@@ -431,7 +431,7 @@ class Sweep:
                 if isinstance(x_idx, slice) and x_idx == whole_x:
                     x_idx = None
                 x_copy = (e.x_pos, x_idx)
-            forward = tuple(e.forward) if e.send is not None and e.forward else None
+            forward = tuple(self._merged(e.buffer, e.forward)) if e.send is not None and e.forward else None
             signal = (e.signal_pos, e.signal_idx) if e.send is not None and e.signalled else None
             to_g = None
             if e.outputs is not None and e.to_g:
@@ -454,6 +454,21 @@ class Sweep:
         # values_now copies a stage's outputs if all its connections are plain, else scales all of
         # them (1.0 * -0.0 + 0.0 is +0.0): g holds the same bits when its part is treated alike
         self._g_is_values = all(e.plain == e.g_plain for e in self._stages if e.to_g)
+
+    def _merged(self, buffer: np.ndarray, forward: list) -> list:
+        """Plain forward copies from several sources as one gather from `read` (e.g. 20 coaches into
+        the bridge: one numpy call instead of 20); scaled ones stay per source. The same values land."""
+        plain = [entry for entry in forward if entry[5]]
+        if len(plain) < 2:
+            return forward
+        base = self.read.ctypes.data
+        to, at = [], []
+        for source, pos, out_pos, _, _, _ in plain:
+            offset = (source.ctypes.data - base) // self.read.itemsize  # the source view's place in `read`
+            to.append(np.arange(len(buffer))[pos])
+            at.append(offset + np.arange(len(source))[out_pos])
+        gather = (self.read, as_index(np.concatenate(to)), as_index(np.concatenate(at)), None, None, True)
+        return [gather] + [entry for entry in forward if not entry[5]]
 
     def run(self, x: np.ndarray, signals: np.ndarray, t: float, h: float, advance: bool) -> np.ndarray:
         """Evaluate the fixed-point map once at iterate `x`; returns G(x) (a buffer the next sweep reuses)."""

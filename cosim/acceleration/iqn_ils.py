@@ -5,7 +5,8 @@ V = [Δr ...] and W = [Δx̃ ...] are differences between consecutive iterates, 
 The next iterate is x̃_k + W α with α = argmin |V α + r_k|, solved through the filtered QR of
 the preconditioned V (see scaling.py: each quantity weighed by its norm in the previous step).
 Columns of the last `reuse` accepted steps are appended after the current step's columns, which
-lets a step start with a quasi-Newton update. Without any column (the very first iteration), the
+lets a step start with a quasi-Newton update. The columns live as rows of two buffers
+(`DifferenceColumns`): V and W are views, so a call stacks nothing. Without any column (the very first iteration), the
 update is a constant relaxation by `initial_relaxation`.
 """
 
@@ -18,6 +19,68 @@ import numpy as np
 from cosim.acceleration.base import Acceleration
 from cosim.acceleration.qr_filter import FilteredQR, qr_filter
 from cosim.errors import ConfigurationError
+
+
+class DifferenceColumns:
+    """V and W columns newest first, kept as the rows of two buffers: V and W are views, never stacked.
+
+    A new column goes in front (the row before the first live one); a step's columns stay in
+    place when the step ends and leave from the back when older than `reuse` steps with columns.
+    `v` and `w` are (m × k) Fortran-ordered views, laid out as `np.array(columns).T` would be.
+    """
+
+    def __init__(self, reuse: int):
+        self.reuse = reuse
+        self._v = self._w = np.empty((0, 0))
+        self._start = self._end = 0
+        self._current = 0  # columns of the current step
+        self._past: deque[int] = deque()  # columns of each reused step, oldest first
+
+    def __len__(self) -> int:
+        return self._end - self._start
+
+    def insert(
+        self, residual: np.ndarray, last_r: np.ndarray, x_tilde: np.ndarray, last_xt: np.ndarray
+    ) -> None:
+        """Put Δr = residual − last_r and Δx̃ = x_tilde − last_xt in front (computed into the buffers)."""
+        if self._start == 0:
+            self._make_room(residual.size)
+        self._start -= 1
+        np.subtract(residual, last_r, out=self._v[self._start])
+        np.subtract(x_tilde, last_xt, out=self._w[self._start])
+        self._current += 1
+
+    def step_converged(self) -> None:
+        """This step's columns become reused ones (if any); the oldest step beyond `reuse` leaves."""
+        if not self._current:
+            return
+        if self.reuse:
+            self._past.append(self._current)
+            if len(self._past) > self.reuse:
+                self._end -= self._past.popleft()
+        else:
+            self._start = self._end
+        self._current = 0
+
+    def v(self, k: int | None = None) -> np.ndarray:
+        return self._v[self._start : self._end if k is None else self._start + k].T
+
+    def w(self, k: int | None = None) -> np.ndarray:
+        return self._w[self._start : self._end if k is None else self._start + k].T
+
+    def w_of(self, kept: np.ndarray) -> np.ndarray:
+        """The W columns `kept` (positions among the live ones), as np.array(columns).T lays them out."""
+        return self._w[self._start + kept].T
+
+    def _make_room(self, m: int) -> None:
+        live = self._end - self._start
+        capacity = max(2 * (live + 1), 16)
+        v, w = np.empty((capacity, m)), np.empty((capacity, m))
+        if live:
+            v[capacity - live :] = self._v[self._start : self._end]
+            w[capacity - live :] = self._w[self._start : self._end]
+        self._v, self._w = v, w
+        self._start, self._end = capacity - live, capacity
 
 
 class IQNILS(Acceleration):
@@ -36,30 +99,24 @@ class IQNILS(Acceleration):
         self.initial_relaxation = initial_relaxation
         self.reuse = reuse
         self.filter_threshold = filter_threshold
-        self._v: list[np.ndarray] = []  # current step, newest first
-        self._w: list[np.ndarray] = []
-        self._past: deque[tuple[list[np.ndarray], list[np.ndarray]]] = deque(maxlen=reuse if reuse else 1)
+        self._columns = DifferenceColumns(reuse)
         self._last_r: np.ndarray | None = None
         self._last_xt: np.ndarray | None = None
         self.last_qr: FilteredQR | None = None
-        self._stacked: tuple[np.ndarray, np.ndarray, list[np.ndarray]] | None = None  # see _stack
         self._neg_weights: np.ndarray | None = None  # -weights, while the weights stay (one step)
 
     def next_iterate(self, x: np.ndarray, residual: np.ndarray) -> np.ndarray:
         self._observe(x)
         x_tilde = x + residual  # a new array, never handed out: kept without a copy
+        columns = self._columns
         if self._last_r is not None:
-            self._v.insert(0, residual - self._last_r)
-            self._w.insert(0, x_tilde - self._last_xt)
-            self._stacked = None
+            columns.insert(residual, self._last_r, x_tilde, self._last_xt)
         self._last_r, self._last_xt = residual.copy(), x_tilde
-        if self._stacked is None:
-            self._stacked = self._stack()
-        if self._stacked is None:
+        n = len(columns)
+        if not n:
             return x + self.initial_relaxation * residual
-        v_all, w_all, w_cols = self._stacked
         weights = self.scaling.weights
-        v = v_all * weights[:, None]  # (m × columns)
+        v = columns.v() * weights[:, None]  # (m × columns)
         qr = qr_filter(v, self.filter_threshold)
         self.last_qr = qr
         k = qr.kept.size
@@ -68,40 +125,21 @@ class IQNILS(Acceleration):
         if self._neg_weights is None:
             self._neg_weights = -weights  # (-w) * r is -(w * r) exactly: the sign does not round
         alpha = qr.solve(self._neg_weights * residual)
-        # the first k columns (the usual case): a view of the stacked W, laid out as a copy would be
-        w = (
-            (w_all if k == len(w_cols) else w_all[:, :k])
-            if qr.prefix
-            else np.array([w_cols[j] for j in qr.kept]).T
-        )
+        # the first k columns (the usual case): a view of W; else the kept ones gathered
+        w = columns.w(k) if qr.prefix else columns.w_of(qr.kept)
         return x_tilde + w.dot(alpha)  # ndarray.dot: the same BLAS dgemv as @, without matmul's dispatch
 
     def setup(self, quantities) -> None:
         super().setup(quantities)
         self._neg_weights = None  # a new scaling
 
-    def _stack(self) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]] | None:
-        """V and W of this step's and the reused columns, stacked once until the columns change."""
-        v_cols, w_cols = list(self._v), list(self._w)
-        if self.reuse:
-            for past_v, past_w in reversed(self._past):
-                v_cols += past_v
-                w_cols += past_w
-        if not v_cols:
-            return None
-        return np.array(v_cols).T, np.array(w_cols).T, w_cols  # np.array beats column_stack here
-
     def step_converged(self) -> None:
         super().step_converged()
-        if self._v:
-            if self.reuse:
-                self._past.append((self._v, self._w))
-            self._stacked = None  # this step's columns leave (and may come back as reused ones)
-        self._v, self._w = [], []
+        self._columns.step_converged()  # this step's columns become reused ones
         self._last_r = self._last_xt = None
         self._neg_weights = None  # the scaling has new weights
 
     @property
     def columns(self) -> int:
         """Number of difference columns currently held (this step plus reused)."""
-        return len(self._v) + sum(len(v) for v, _ in self._past)
+        return len(self._columns)

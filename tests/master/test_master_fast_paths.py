@@ -10,6 +10,7 @@ call counters against the calls made.
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 import pytest
@@ -22,19 +23,26 @@ from cosim.statistics import CallStats
 
 
 class TextbookIQNILS(IQNILS):
-    """IQN-ILS as first written: V and W stacked, weighted and sliced anew at every call."""
+    """IQN-ILS as first written: column lists, V and W stacked, weighted and sliced anew at every call."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._v_cols: list[np.ndarray] = []  # current step, newest first
+        self._w_cols: list[np.ndarray] = []
+        self._reused: deque = deque(maxlen=self.reuse if self.reuse else 1)
 
     def next_iterate(self, x, residual):
         self._observe(x)
         x_tilde = x + residual
         if self._last_r is not None:
-            self._v.insert(0, residual - self._last_r)
-            self._w.insert(0, x_tilde - self._last_xt)
+            self._v_cols.insert(0, residual - self._last_r)
+            self._w_cols.insert(0, x_tilde - self._last_xt)
         self._last_r, self._last_xt = residual.copy(), x_tilde
-        v_cols, w_cols = list(self._v), list(self._w)
-        for past_v, past_w in reversed(self._past):
-            v_cols += past_v
-            w_cols += past_w
+        v_cols, w_cols = list(self._v_cols), list(self._w_cols)
+        if self.reuse:
+            for past_v, past_w in reversed(self._reused):
+                v_cols += past_v
+                w_cols += past_w
         if not v_cols:
             return x + self.initial_relaxation * residual
         weights = self.scaling.weights
@@ -45,8 +53,14 @@ class TextbookIQNILS(IQNILS):
         alpha = qr.solve(-weights * residual)
         return x_tilde + np.array([w_cols[j] for j in qr.kept]).T @ alpha
 
+    def step_converged(self):
+        if self._v_cols and self.reuse:
+            self._reused.append((self._v_cols, self._w_cols))
+        self._v_cols, self._w_cols = [], []
+        super().step_converged()
 
-def _fixed_point_runs(m: int, filter_threshold: float, steps: int = 12):
+
+def _fixed_point_runs(m: int, filter_threshold: float, steps: int = 12, reuse: int = 3):
     """Iterates of both implementations on a nonlinear contraction whose data drift from step to step."""
     rng = np.random.default_rng(m)
     a = 0.6 * rng.standard_normal((m, m)) / math.sqrt(m)
@@ -54,7 +68,7 @@ def _fixed_point_runs(m: int, filter_threshold: float, steps: int = 12):
     scale = np.where(np.arange(m) % 2 == 1, 1e5, 1e-3)  # mixed units: the weights matter
     runs = []
     for make in (IQNILS, TextbookIQNILS):
-        acc = make(initial_relaxation=0.5, reuse=3, filter_threshold=filter_threshold)
+        acc = make(initial_relaxation=0.5, reuse=reuse, filter_threshold=filter_threshold)
         acc.setup(quantities)
         x = scale * 0.1
         seen, prefixes = [], set()
@@ -64,7 +78,7 @@ def _fixed_point_runs(m: int, filter_threshold: float, steps: int = 12):
             def g(x, b=b):
                 return scale * (a @ (x / scale) + 0.05 * np.tanh(x / scale)) + b
 
-            for _ in range(8):
+            for _ in range(1 if step % 5 == 4 else 3 + step % 4):  # some steps leave no column
                 x = acc.next_iterate(x, g(x) - x)
                 seen.append(x.copy())
                 if acc.last_qr is not None:
@@ -74,14 +88,15 @@ def _fixed_point_runs(m: int, filter_threshold: float, steps: int = 12):
     return runs
 
 
+@pytest.mark.parametrize("reuse", [0, 1, 3, 8])
 @pytest.mark.parametrize("m, threshold", [(2, 1e-8), (6, 1e-8), (12, 0.3), (40, 0.5)])
-def test_iqn_ils_gives_the_textbook_iterates_bit_for_bit(m, threshold):
-    (fast, prefixes), (reference, _) = _fixed_point_runs(m, threshold)
+def test_iqn_ils_gives_the_textbook_iterates_bit_for_bit(m, threshold, reuse):
+    (fast, prefixes), (reference, _) = _fixed_point_runs(m, threshold, steps=40, reuse=reuse)
     assert len(fast) == len(reference)
     for k, (a, b) in enumerate(zip(fast, reference)):
         assert np.array_equal(a, b), f"iterate {k} differs by {np.max(np.abs(a - b))}"
     assert True in prefixes  # the view of the first k columns was taken
-    if threshold > 0.1:
+    if threshold > 0.1 and reuse >= 3:
         assert False in prefixes  # and a column inside the stack was dropped (the copied W)
 
 
@@ -238,3 +253,57 @@ def test_aitken_dot_products_are_those_of_matmul():
                 assert a.omega == expected
                 omegas.append(a.omega)
         assert len(omegas) == 4
+
+
+def _gathering_graph():
+    def a_step(v):  # input u; outputs a0, a1, a2
+        v[1], v[2], v[3] = v[0] + 1.0, -2.0 * v[0], 0.25 * v[0] - 3.0
+
+    def b_step(v):  # input w; outputs b0, b1
+        v[1], v[2] = v[0] * v[0], 1.0 - v[0]
+
+    def d_step(v):  # no input; output e
+        v[0] = -0.0 if v[0] == 0.0 else 0.5 * v[0] + 1.0
+
+    def c_step(v):  # inputs p0, p1, p2, p3 (from a, b, a, d scaled); outputs y0, y1
+        v[4], v[5] = 0.1 * (v[0] + v[1]) - 0.05 * v[2], 0.2 * v[3] + 0.01 * v[1]
+
+    stubs = [
+        _Stub("a", ["u"], ["a0", "a1", "a2"], a_step),
+        _Stub("b", ["w"], ["b0", "b1"], b_step),
+        _Stub("d", [], ["e"], d_step),
+        _Stub("c", ["p0", "p1", "p2", "p3"], ["y0", "y1"], c_step),
+    ]
+    conns = [
+        Connection("a", "a2", "c", "p0"),  # a and b: plain, gathered in one copy
+        Connection("b", "b1", "c", "p1"),
+        Connection("a", "a0", "c", "p2"),
+        Connection("d", "e", "c", "p3", scale=0.5, offset=-1.0),  # scaled: copied on its own
+        Connection("c", "y0", "a", "u"),
+        Connection("c", "y1", "b", "w"),
+    ]
+    return CouplingGraph(stubs, conns)
+
+
+def test_plain_forward_copies_from_several_sources_gather_the_same_inputs():
+    from cosim.coupling import Sweep
+
+    outcomes = []
+    for merge in (True, False):
+        graph = _gathering_graph()
+        sweep = graph.sweep(["a", "b", "d", "c"], np.array([4, 5]), reads_latest=True, rollback=True)
+        if not merge:  # the reference: one copy per source, as the stage lists them
+            sweep._merged = lambda buffer, forward: forward
+            Sweep._plan(sweep)
+        x, seen = np.array([0.3, -0.2]), []
+        for k in range(6):
+            g = sweep.run(x, np.empty(0), 0.1 * k, 0.1, True)
+            seen.append((g.copy(), sweep.read.copy(), graph.instances["c"].values[:4].copy()))
+            x = 0.5 * (x + g)
+        outcomes.append(seen)
+        stage_c = sweep._steps[3]
+        forward = stage_c[2]
+        assert len(forward) == (2 if merge else 3)  # merged: one gather and the scaled copy
+    for fast, reference in zip(*outcomes):
+        for a, b in zip(fast, reference):
+            assert np.array_equal(a, b)
