@@ -19,6 +19,11 @@ from functools import lru_cache
 import numpy as np
 from scipy.linalg import lapack
 
+try:  # np.einsum without its Python wrapper: with optimize=False (its default) it calls this
+    from numpy._core.multiarray import c_einsum
+except ImportError:  # numpy < 2
+    from numpy.core.multiarray import c_einsum  # type: ignore[no-redef]
+
 
 @dataclass
 class FilteredQR:
@@ -43,7 +48,7 @@ class FilteredQR:
 def qr_filter(v: np.ndarray, threshold: float) -> FilteredQR:
     """Filtered QR of the columns of `v` (m × n)."""
     m, n = v.shape
-    norms = np.sqrt(np.einsum("ij,ij->j", v, v)).tolist()
+    norms = np.sqrt(c_einsum("ij,ij->j", v, v)).tolist()
     candidates = [j for j, norm in enumerate(norms) if norm > 0.0]  # plain floats: a few columns only
     while candidates:
         kept = candidates[:m]
