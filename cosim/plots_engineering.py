@@ -68,18 +68,16 @@ def supports(doc: dict[str, Any]) -> list[float]:
 
 def front_axle_position(doc: dict[str, Any], time: np.ndarray) -> np.ndarray:
     """x of the first vehicle's front axle at each time (the plots' abscissa)."""
-    from cosim.scenario.kinematics import AxleKinematics
+    from cosim.scenario.kinematics import constant_acceleration, profile_kinematics
 
     v = doc["vehicle"][0]
     offsets = v["axle_offsets"]
-    kin = AxleKinematics(
-        v["front_axle_start"] - offsets[0],
-        offsets,
-        v["speed"],
-        v.get("acceleration", 0.0),
-        doc["simulation"].get("start_time", 0.0),
-    )
-    return np.array([kin.positions(t)[0] for t in time])
+    start, t0 = v["front_axle_start"] - offsets[0], doc["simulation"].get("start_time", 0.0)
+    if v.get("speed_profile"):  # a multibody vehicle's
+        kin = profile_kinematics(start, offsets, v["speed"], v["speed_profile"], t0)
+    else:
+        kin = constant_acceleration(start, offsets, v["speed"], v.get("acceleration", 0.0), t0)
+    return kin.positions_at(np.asarray(time, dtype=float))[:, 0]
 
 
 def axle_marks(doc: dict[str, Any]) -> list[tuple[float, str]]:

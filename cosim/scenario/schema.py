@@ -30,7 +30,7 @@ from vbi_fmus.bridge.vbi_bridge.parameters import (  # capacities of our FMUs: t
 from vbi_fmus.vehicle.vbi_vehicle import AXLE_FIELDS, MAX_AXLES
 
 from cosim.documents import SCHEMA_VERSION, Strict
-from cosim.scenario.kinematics import AxleKinematics
+from cosim.scenario.kinematics import AxleKinematics, constant_acceleration, profile_kinematics
 
 BUILTIN_BRIDGE: Final = "builtin:bridge"
 BUILTIN_MODAL_BRIDGE: Final = "builtin:modal_bridge"
@@ -755,7 +755,9 @@ class VehicleBase(Strict):
         return self.front_axle_start - self.axle_offsets[0]
 
     def kinematics(self, start_time: float) -> AxleKinematics:
-        return AxleKinematics(
+        """Axle positions as the vehicle FMU computes them (for vehicles from a file: the contact
+        positions the scenario feeds the bridge)."""
+        return constant_acceleration(
             self.centroid_start, self.axle_offsets, self.speed, self.acceleration, start_time
         )
 
@@ -960,13 +962,10 @@ class MultibodyVehicle(VehicleBase):
         return build_model(self.vehicle_description()).static_load
 
     def kinematics(self, start_time: float) -> AxleKinematics:
-        if self.speed_profile is None:
-            return super().kinematics(start_time)
-        from cosim.scenario.kinematics import ProfileKinematics
-
-        return ProfileKinematics(
-            self.centroid_start, self.axle_offsets, self.speed, self.speed_profile, start_time
-        )
+        """Axle positions as the multibody FMU computes them: its speed profile, or without one
+        constant `acceleration` from the start (the FMU's `MultibodyFmuParameters.profile`)."""
+        segments = self.speed_profile if self.speed_profile else [[0.0, self.acceleration]]
+        return profile_kinematics(self.centroid_start, self.axle_offsets, self.speed, segments, start_time)
 
     def fmu_parameters(self) -> dict[str, Any]:
         import json as _json

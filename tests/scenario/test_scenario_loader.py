@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from cosim.errors import ScenarioError
-from cosim.scenario.kinematics import AxleKinematics
+from cosim.scenario.kinematics import constant_acceleration
 from cosim.scenario.loader import load_scenario
 
 # The quickstart's sprung mass on a 25 m span, as a dict (each test changes one thing).
@@ -343,15 +343,15 @@ def test_relative_paths_resolve_against_the_scenario_folder(tmp_path):
 
 
 def test_kinematics_closed_form():
-    kin = AxleKinematics(centroid_start=-10.0, axle_offsets=[2.0, -2.0], speed=10.0, acceleration=-2.0)
+    kin = constant_acceleration(centroid_start=-10.0, axle_offsets=[2.0, -2.0], speed=10.0, acceleration=-2.0)
     # stops after v/|a| = 5 s having covered v²/(2|a|) = 25 m
-    assert kin.stop_after == 5.0 and kin.max_distance == 25.0
+    assert kin.stop_time == 5.0 and kin.max_distance == 25.0
     assert kin.positions(1.0) == pytest.approx([-8.0 + 9.0, -12.0 + 9.0])
     assert kin.positions(100.0) == pytest.approx([17.0, 13.0])
     # front axle reaches x = 0 after 8 m: 10 t − t² = 8 → t = 5 − sqrt(17)
     assert kin.time_axle_at(0, 0.0) == pytest.approx(5.0 - math.sqrt(17.0), rel=1e-14)
     assert math.isinf(kin.time_axle_at(1, 20.0))
-    accelerating = AxleKinematics(0.0, [0.0], speed=0.0, acceleration=2.0, start_time=1.0)
+    accelerating = constant_acceleration(0.0, [0.0], speed=0.0, acceleration=2.0, start_time=1.0)
     assert accelerating.time_to_travel(4.0) == pytest.approx(3.0)
 
 

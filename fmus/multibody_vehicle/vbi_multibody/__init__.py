@@ -2,7 +2,7 @@
 
 from .description import MAX_CONTACTS, Axle, Body, Joint, Stage, VehicleDescription
 from .model import MovingForceTrain, MultibodyModel, build_model
-from .motion import SpeedProfile
+from .motion import ProfileMotion, SpeedProfile
 
 __all__ = [
     "MAX_CONTACTS",
@@ -14,5 +14,6 @@ __all__ = [
     "MovingForceTrain",
     "MultibodyModel",
     "build_model",
+    "ProfileMotion",
     "SpeedProfile",
 ]

@@ -3,12 +3,17 @@
 `segments` are (time after the start, acceleration) breakpoints: acceleration a_k holds from t_k
 to t_{k+1} (the last one for ever); a constant speed is a segment with a = 0. When braking brings
 the speed to zero the vehicle stands until a later segment accelerates it again.
+
+`ProfileMotion` is the travel of the FMU's reference point (path position at time t); it has the
+interface of the vehicle core's `PathMotion`, so the scenario layer reads either the same way.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+import numpy as np
 
 
 @dataclass(frozen=True)
@@ -53,3 +58,71 @@ class SpeedProfile:
 
     def velocity(self, tau: float) -> float:
         return self.state(tau)[1]
+
+    @property
+    def stop_after(self) -> float:
+        """Time after the start from which the vehicle stands for good (inf if it never does)."""
+        last_t, last_a = self.segments[-1]
+        _, v = self.state(last_t)
+        if last_a < 0.0:
+            return last_t + v / -last_a
+        return last_t if (last_a == 0.0 and v == 0.0) else math.inf
+
+    @property
+    def max_distance(self) -> float:
+        """Distance travelled until it stands for good (inf if it never does)."""
+        tau = self.stop_after
+        return math.inf if math.isinf(tau) else self.distance(tau)
+
+    def time_to_travel(self, distance: float) -> float:
+        """Time after the start at which `distance` is covered (0 if <= 0, inf if never): in the
+        segment that covers it, the root of a/2 tau^2 + v tau = d on the forward branch."""
+        if distance <= 0.0:
+            return 0.0
+        if distance > self.max_distance:
+            return math.inf
+        for k, (t_k, a) in enumerate(self.segments):
+            if k + 1 < len(self.segments) and self.distance(self.segments[k + 1][0]) < distance:
+                continue
+            s_k, v_k = self.state(t_k)
+            d = distance - s_k
+            if a == 0.0:
+                tau = d / v_k
+            else:  # written to avoid cancellation
+                tau = 2.0 * d / (v_k + math.sqrt(max(v_k * v_k + 2.0 * a * d, 0.0)))
+            return t_k + tau
+        return math.inf
+
+
+@dataclass(frozen=True)
+class ProfileMotion:
+    """x_c(t) = start_position + profile.distance(t - start_time): the path position of the
+    multibody FMU's reference point (the interface of the vehicle core's `PathMotion`)."""
+
+    start_position: float
+    profile: SpeedProfile
+    start_time: float = 0.0
+
+    def centroid(self, t: float) -> float:
+        return self.start_position + self.profile.distance(t - self.start_time)
+
+    def centroids(self, times) -> np.ndarray:
+        """`centroid` at every time of an array."""
+        times = np.asarray(times, dtype=float)
+        return np.array([self.centroid(float(t)) for t in times.ravel()]).reshape(times.shape)
+
+    def velocity(self, t: float) -> float:
+        return self.profile.velocity(t - self.start_time)
+
+    @property
+    def stop_time(self) -> float:
+        """Time from which the vehicle stands for good (inf if it never does)."""
+        return self.start_time + self.profile.stop_after
+
+    @property
+    def max_distance(self) -> float:
+        return self.profile.max_distance
+
+    def time_to_travel(self, distance: float) -> float:
+        """Time (absolute) at which `distance` is covered (start time if <= 0; inf if never)."""
+        return self.start_time + self.profile.time_to_travel(distance)

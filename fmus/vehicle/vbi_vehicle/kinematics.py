@@ -1,9 +1,16 @@
-"""Motion of the vehicle along the path: constant acceleration from the start time, never reversing."""
+"""Motion of the vehicle along the path: constant acceleration from the start time, never reversing.
+
+The one implementation of this motion: the vehicle FMU places its wheels with `centroid`, and the
+scenario layer (`cosim.scenario.kinematics`) reads the same arithmetic for its checks, contact
+positions, static references and plots, so both agree to the bit.
+"""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+import numpy as np
 
 
 @dataclass(frozen=True)
@@ -40,6 +47,35 @@ class PathMotion:
         tau = self._elapsed(t)
         return self.start_position + self.speed * tau + 0.5 * self.acceleration * tau * tau
 
+    def centroids(self, times) -> np.ndarray:
+        """`centroid` at every time of an array, with the same operations (so equal to the bit)."""
+        tau = np.minimum(np.maximum(np.asarray(times, dtype=float), self.start_time), self.stop_time)
+        tau = tau - self.start_time
+        return self.start_position + self.speed * tau + 0.5 * self.acceleration * tau * tau
+
     def velocity(self, t: float) -> float:
         """dx_c/dt at time t."""
         return self.speed + self.acceleration * self._elapsed(t)
+
+    @property
+    def max_distance(self) -> float:
+        """Distance travelled until the vehicle stops, v^2 / (2 |a|) (inf if it never stops)."""
+        if self.acceleration >= 0.0:
+            return math.inf if (self.speed > 0.0 or self.acceleration > 0.0) else 0.0
+        tau = self.speed / -self.acceleration
+        return self.speed * tau + 0.5 * self.acceleration * tau * tau
+
+    def time_to_travel(self, distance: float) -> float:
+        """Time (absolute) at which the centroid has covered `distance` (start time if <= 0; inf if
+        it never does)."""
+        if distance <= 0.0:
+            return self.start_time
+        if distance > self.max_distance:
+            return math.inf
+        v, a = self.speed, self.acceleration
+        if a == 0.0:
+            tau = distance / v
+        else:
+            # root of a/2 tau^2 + v tau - d = 0 on the forward branch, written to avoid cancellation
+            tau = 2.0 * distance / (v + math.sqrt(max(v * v + 2.0 * a * distance, 0.0)))
+        return self.start_time + tau
