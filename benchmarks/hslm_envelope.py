@@ -23,6 +23,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from sweep_speedup import timed_run_sweep  # this script's folder is on sys.path
+
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP = ROOT / "scenarios" / "sweep_railway_hslm_envelope.toml"
 WORKERS = 2
@@ -42,18 +44,6 @@ def warm_up() -> int:
     import scipy.signal  # noqa: F401  (the deck-acceleration filter)
 
     return os.getpid()
-
-
-def timed(plan, folder: Path, client) -> tuple[float, list[dict]]:
-    from cosim.sweep.runner import run_sweep
-
-    start = time.perf_counter()
-    outcome = run_sweep(plan, folder, client=client, plots=False)
-    wall = time.perf_counter() - start
-    bad = [r for r in outcome.records if r["status"] != "ok"]
-    if bad:
-        raise SystemExit(f"{len(bad)} case(s) failed: {bad[0]['error']}")
-    return wall, outcome.records
 
 
 def with_path(plan, one_way: bool, cases):
@@ -103,7 +93,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="hslm-envelope-") as tmp, local_cluster(WORKERS) as cluster:
         with Client(cluster) as client:
             client.run(warm_up)
-            wall, records = timed(with_path(plan, True, subset), Path(tmp) / "one-way", client)
+            wall, records = timed_run_sweep(with_path(plan, True, subset), Path(tmp) / "one-way", client)
             per_case = [r["wall_time_s"] for r in records]
             cpu = [r.get("cpu_time_s", float("nan")) for r in records]
             full = wall * n / len(subset)
@@ -118,7 +108,7 @@ def main() -> None:
             if args.master_cases:
                 step = max(1, n // args.master_cases)
                 some = plan.cases[::step][: args.master_cases]
-                mwall, mrecords = timed(with_path(plan, False, some), Path(tmp) / "master", client)
+                mwall, mrecords = timed_run_sweep(with_path(plan, False, some), Path(tmp) / "master", client)
                 m_case = statistics.mean(r["wall_time_s"] for r in mrecords)
                 m_cpu = statistics.mean(r.get("cpu_time_s", float("nan")) for r in mrecords)
                 o_case = (

@@ -19,6 +19,19 @@ import studies  # noqa: E402
 from report import print_table, write_json  # noqa: E402
 
 STUDIES = ("monolithic", "schemes", "shares", "scaling", "accuracy")
+# the columns of each study's table, in order
+COLUMNS = {
+    "monolithic": (
+        "what steps cosim_s monolithic_s ratio mean_iterations agreement_midspan_displacement "
+        "agreement_contact_force agreement_midspan_acceleration agrees_1e-6"
+    ).split(),
+    "schemes": (
+        "system tolerance scheme acceleration mean_iterations max_iterations wall_s per_step_us failure"
+    ).split(),
+    "shares": "part share seconds calls_per_step us_per_call".split(),
+    "scaling": "study size contacts mean_iterations per_step_us per_iteration_us per_contact_us slope".split(),
+    "accuracy": "system coupling dt steps mean_iterations wall_s peak_error summary failure".split(),
+}
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -52,81 +65,47 @@ def run_studies(settings: studies.Settings, chosen, out: dict) -> None:
     best = None
     if "monolithic" in chosen or "shares" in chosen:
         rows, best = studies.versus_monolithic(settings)
-        out["monolithic"] = rows
-        print_table(
+        report(
+            out,
+            "monolithic",
             "1. Example 2: co-simulation vs monolithic solve (same mesh, dt; median wall time)",
             rows,
-            [
-                "what",
-                "steps",
-                "cosim_s",
-                "monolithic_s",
-                "ratio",
-                "mean_iterations",
-                "agreement_midspan_displacement",
-                "agreement_contact_force",
-                "agreement_midspan_acceleration",
-                "agrees_1e-6",
-            ],
         )
     if "schemes" in chosen:
-        out["schemes"] = rows = studies.scheme_matrix(settings)
-        print_table(
+        report(
+            out,
+            "schemes",
             "2. Iterations per step and wall time, scheme x acceleration x tolerance",
-            rows,
-            [
-                "system",
-                "tolerance",
-                "scheme",
-                "acceleration",
-                "mean_iterations",
-                "max_iterations",
-                "wall_s",
-                "per_step_us",
-                "failure",
-            ],
+            studies.scheme_matrix(settings),
         )
     if "shares" in chosen and best is not None:
-        out["shares"] = rows = studies.time_shares(best)
-        print_table(
+        report(
+            out,
+            "shares",
             f"3. Where the time goes ({best.label}, {best.steps} steps)",
-            rows,
-            ["part", "share", "seconds", "calls_per_step", "us_per_call"],
+            studies.time_shares(best),
         )
     if "scaling" in chosen:
-        out["scaling"] = rows = studies.scaling(settings)
-        print_table(
+        report(
+            out,
+            "scaling",
             "4. Scaling: time per step over bridge elements and contacts (GS + IQN-ILS, tol 1e-10)",
-            rows,
-            [
-                "study",
-                "size",
-                "contacts",
-                "mean_iterations",
-                "per_step_us",
-                "per_iteration_us",
-                "per_contact_us",
-                "slope",
-            ],
+            studies.scaling(settings),
         )
     if "accuracy" in chosen:
-        out["accuracy"] = rows = studies.accuracy_per_cost(settings)
-        print_table(
+        report(
+            out,
+            "accuracy",
             f"5. Accuracy per cost: peak error of mid-span displacement vs monolithic at dt = "
             f"{settings.reference_dt:g} s (Example 2), {settings.heavy_reference_dt:g} s (heavy)",
-            rows,
-            [
-                "system",
-                "coupling",
-                "dt",
-                "steps",
-                "mean_iterations",
-                "wall_s",
-                "peak_error",
-                "summary",
-                "failure",
-            ],
+            studies.accuracy_per_cost(settings),
         )
+
+
+def report(out: dict, study: str, title: str, rows: list[dict]) -> None:
+    """Print a study's table and store its rows in `out`."""
+    out[study] = rows
+    print_table(title, rows, COLUMNS[study])
 
 
 if __name__ == "__main__":

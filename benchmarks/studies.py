@@ -124,6 +124,18 @@ def agreement(m: Measurement, ref, quantity: str) -> float:
 # ------------------------------------------------------------------------------------ 2. schemes
 
 
+def run_row(system: str, m: Measurement, **columns) -> dict:
+    """A table row of one run: the system, `columns`, then what the run cost and how it ended."""
+    return dict(
+        system=system,
+        **columns,
+        steps=m.steps,
+        mean_iterations=m.mean_iterations,
+        wall_s=m.wall,
+        failure=m.failure,
+    )
+
+
 def scheme_matrix(s: Settings) -> list[dict]:
     """Iterations and wall time of every scheme x acceleration x tolerance on two systems."""
     rows = []
@@ -142,18 +154,15 @@ def scheme_matrix(s: Settings) -> list[dict]:
                 label = f"{scheme}/{accel}"
                 m = median_of(s.repeats, lambda: system.run(label, record=False, **options))
                 rows.append(
-                    dict(
-                        system=system_name,
+                    run_row(
+                        system_name,
+                        m,
                         tolerance=tol,
                         scheme=scheme,
                         acceleration=accel,
-                        steps=m.steps,
-                        mean_iterations=m.mean_iterations,
                         max_iterations=m.max_iterations,
-                        wall_s=m.wall,
                         per_step_us=1e6 * m.per_step,
                         converged=m.converged,
-                        failure=m.failure,
                     )
                 )
     return rows
@@ -267,18 +276,7 @@ def accuracy_per_cost(s: Settings) -> list[dict]:
                 n = min(len(u), len(reference))
                 finite = m.converged and np.all(np.isfinite(u))
                 error = peak_relative_error(u[:n], reference[:n]) if finite else math.inf
-                group.append(
-                    dict(
-                        system=system_name,
-                        coupling=label,
-                        dt=dt,
-                        steps=m.steps,
-                        wall_s=m.wall,
-                        mean_iterations=m.mean_iterations,
-                        peak_error=error,
-                        failure=m.failure,
-                    )
-                )
+                group.append(run_row(system_name, m, coupling=label, dt=dt, peak_error=error))
         for label, _ in variants:
             ok = [r for r in group if r["coupling"] == label and r["peak_error"] <= 1e-3]
             cheapest = min(ok, key=lambda r: r["wall_s"]) if ok else None

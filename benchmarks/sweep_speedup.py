@@ -95,29 +95,38 @@ def machine_speedup() -> float:
     return 2.0 * one / both
 
 
-def timed_sweep(plan, folder: Path, workers: int) -> tuple[float, list[float]]:
-    from distributed import Client
+def timed_run_sweep(plan, folder: Path, client) -> tuple[float, list[dict]]:
+    """Wall time of `run_sweep` on `client` (warmed up) and its case records; exits if a case failed.
+    Also the clock of benchmarks/hslm_envelope.py."""
+    from cosim.sweep.runner import run_sweep
 
-    from cosim.sweep.runner import local_cluster, run_sweep
-
-    with local_cluster(workers) as cluster, Client(cluster) as client:
-        client.run(warm_up)
-        start = time.perf_counter()
-        outcome = run_sweep(plan, folder, client=client, plots=False)
-        wall = time.perf_counter() - start
+    start = time.perf_counter()
+    outcome = run_sweep(plan, folder, client=client, plots=False)
+    wall = time.perf_counter() - start
     bad = [r for r in outcome.records if r["status"] != "ok"]
     if bad:
         raise SystemExit(f"{len(bad)} case(s) failed: {bad[0]['error']}")
+    return wall, outcome.records
+
+
+def timed_sweep(plan, folder: Path, workers: int) -> tuple[float, list[float]]:
+    from distributed import Client
+
+    from cosim.sweep.runner import local_cluster
+
+    with local_cluster(workers) as cluster, Client(cluster) as client:
+        client.run(warm_up)
+        wall, records = timed_run_sweep(plan, folder, client)
     busy: dict[str, float] = {}
-    for r in outcome.records:
+    for r in records:
         busy[r["worker"]] = busy.get(r["worker"], 0.0) + r["wall_time_s"]
-    first = min(r["started_at"] for r in outcome.records)
-    last = max(r["finished_at"] for r in outcome.records)
+    first = min(r["started_at"] for r in records)
+    last = max(r["finished_at"] for r in records)
     print(
-        f"{workers} worker(s): cases {len(outcome.records)}, per worker {sorted(busy.values())} s busy, "
+        f"{workers} worker(s): cases {len(records)}, per worker {sorted(busy.values())} s busy, "
         f"first case start to last case end {last - first:.2f} s, sweep wall {wall:.2f} s"
     )
-    return wall, [r["wall_time_s"] for r in outcome.records]
+    return wall, [r["wall_time_s"] for r in records]
 
 
 def main() -> None:

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import click
 
+from cosim.cli_options import no_progress_option, output_option, overrides_option
+
 EXIT_USER_ERROR = 2
 EXIT_INTERRUPTED = 130
 MAX_MESSAGE = 2000  # characters of an error message shown (the rest is elided)
@@ -107,24 +109,12 @@ def cosim() -> None:
     logging.getLogger("cosim.contact").addHandler(logging.NullHandler())
 
 
-SET_HELP = (
-    "Override a scenario key before validation, e.g. --set bridge.parameters.EI=9e9 "
-    "--set vehicle[0].speed=30 (VALUE is TOML; repeatable)."
-)
-
-
 @cosim.command()
 @click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
-@click.option(
-    "-o",
-    "--output",
-    "output_dir",
-    type=click.Path(file_okay=False, path_type=Path),
-    help="Output folder (default: the scenario's [output] folder, else results/<name>).",
-)
+@output_option("Output folder (default: the scenario's [output] folder, else results/<name>).")
 @click.option("--case", help="Run only this [[case]] of the scenario.")
-@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help=SET_HELP)
-@click.option("--no-progress", is_flag=True, help="Do not show the progress bar.")
+@overrides_option
+@no_progress_option
 @click.option("--no-plots", is_flag=True, help="Do not write PNG plots.")
 @click.option("--fmu-log", is_flag=True, help="Print the FMUs' own log lines as they come (stderr).")
 @click.option(
@@ -188,16 +178,9 @@ def plot(folder: Path) -> None:
 
 @cosim.command("export")
 @click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
-@click.option(
-    "-o",
-    "--output",
-    "output",
-    type=click.Path(dir_okay=False, path_type=Path),
-    required=True,
-    help="The .ssp file to write.",
-)
+@output_option("The .ssp file to write.", file=True, required=True)
 @click.option("--case", help="The [[case]] to export (required if the scenario has several).")
-@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help=SET_HELP)
+@overrides_option
 def export(scenario: Path, output: Path, case: str | None, overrides: tuple[str, ...]) -> None:
     """Write SCENARIO as an SSP 1.0 system (.ssp: FMUs, parameter sets, connections) for other SSP tools."""
     from cosim.ssp import export_ssp
@@ -210,7 +193,7 @@ def export(scenario: Path, output: Path, case: str | None, overrides: tuple[str,
 
 @cosim.command()
 @click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help=SET_HELP)
+@overrides_option
 def check(scenario: Path, overrides: tuple[str, ...]) -> None:
     """Validate SCENARIO, load its FMUs and resolve every mapping, without running."""
     from cosim.master import CouplingOptions, Master
@@ -407,15 +390,9 @@ def _variable_rows(iface) -> list[tuple[str, ...]]:
 
 
 def _print_summary(results) -> None:
-    from rich.table import Table
 
     several = len(results) > 1
-    table = Table(title="response (max |.| / r.m.s.)")
-    if several:
-        table.add_column("case")
-    table.add_column("quantity")
-    table.add_column("max |.|", justify="right")
-    table.add_column("r.m.s.", justify="right")
+    table = _case_table("response (max |.| / r.m.s.)", several, ["quantity", "max |.|", "r.m.s."])
     for r in results:
         s = r.summary
         label = r.label or "-"
@@ -437,17 +414,20 @@ def _print_summary(results) -> None:
                 if q in quantities:
                     row = [f"{name} {text}", f"{quantities[q]['max_abs']:.4e}", f"{quantities[q]['rms']:.4e}"]
                     table.add_row(*([label] if several else []), *row)
-    conv = Table(title="coupling")
-    for col in (["case"] if several else []) + [
-        "steps",
-        "mean it.",
-        "max it.",
-        "max residual",
-        "unconverged",
-        "start-up imbalance",
-        "wall time (s)",
-    ]:
-        conv.add_column(col, justify="right" if col != "case" else "left")
+    conv = _case_table(
+        "coupling",
+        several,
+        [
+            "steps",
+            "mean it.",
+            "max it.",
+            "max residual",
+            "unconverged",
+            "start-up imbalance",
+            "wall time (s)",
+        ],
+        left=0,
+    )
     for r in results:
         c = r.summary.get("convergence", {})
         res = c.get("max_residual")
@@ -491,20 +471,15 @@ def _imbalance(summary) -> str:
 
 def _print_error_estimates(results, console) -> None:
     """The error bar of every summary quantity (runs with an error estimate only)."""
-    from rich.table import Table
 
     estimated = [r for r in results if "error_estimate" in r.summary]
     if not estimated:
         return
-    table = Table(title="time-discretisation error (Richardson, dt, dt/2, dt/4)")
-    for col in (["case"] if len(results) > 1 else []) + [
-        "quantity",
-        "value",
-        "est. error",
-        "relative",
-        "observed order",
-    ]:
-        table.add_column(col, justify="left" if col in ("case", "quantity") else "right")
+    table = _case_table(
+        "time-discretisation error (Richardson, dt, dt/2, dt/4)",
+        len(results) > 1,
+        ["quantity", "value", "est. error", "relative", "observed order"],
+    )
     for r in estimated:
         for name, e in r.summary["error_estimate"]["quantities"].items():
             order = "-" if e["observed_order"] is None else f"{e['observed_order']:.2f}"
@@ -524,22 +499,15 @@ def _print_error_estimates(results, console) -> None:
 
 def _contact_table(results, several: bool):
     """Per wheel: static load Q, min/max force, unloading ratio ΔQ/Q, time out of contact."""
-    from rich.table import Table
 
     rows = [(r, w) for r in results for w in r.summary.get("contact", {}).get("wheels", [])]
     if not rows:
         return None
-    table = Table(title="contact per wheel (* peak within a slope-jump impulse: dt-dependent, see impulses)")
-    for col in (["case"] if several else []) + [
-        "wheel",
-        "Q static (N)",
-        "min F (N)",
-        "max F (N)",
-        "ΔQ/Q",
-        "out of contact (s)",
-        "impulses (N·s)",
-    ]:
-        table.add_column(col, justify="left" if col in ("case", "wheel") else "right")
+    table = _case_table(
+        "contact per wheel (* peak within a slope-jump impulse: dt-dependent, see impulses)",
+        several,
+        ["wheel", "Q static (N)", "min F (N)", "max F (N)", "ΔQ/Q", "out of contact (s)", "impulses (N·s)"],
+    )
     for r, w in rows:
         flag = "*" if w.get("peaks_dt_dependent") else ""
         ratio = w.get("unloading_ratio")
@@ -555,6 +523,19 @@ def _contact_table(results, several: bool):
             f"{w['time_out_of_contact']:.4g}",
             impulses,
         )
+    return table
+
+
+def _case_table(title: str, several: bool, columns: list[str], left: int = 1):
+    """A summary table: a "case" column first when there are several cases, then `columns`, the
+    first `left` of them (names) left-aligned and the rest (numbers) right-aligned."""
+    from rich.table import Table
+
+    table = Table(title=title)
+    if several:
+        table.add_column("case")
+    for i, col in enumerate(columns):
+        table.add_column(col, justify="left" if i < left else "right")
     return table
 
 

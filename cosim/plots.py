@@ -65,7 +65,6 @@ def write_plots(results: Sequence, folder: str | Path, title: str = "") -> list[
     """Mid-span plots per span (Figs. 4, 6) and body plots per vehicle (Figs. 5, 7); returns the files."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    written = []
     names = {n for r in results for n in r.series}
     spans = sorted(
         {
@@ -74,16 +73,18 @@ def write_plots(results: Sequence, folder: str | Path, title: str = "") -> list[
             if n.startswith("bridge.midspan_") and n.endswith("]")
         }
     )
-    for s in spans:
-        cols = [(f"bridge.{q}[{s}]", label) for q, label in BRIDGE_PANELS]
-        path = _figure(
+    from cosim.plots_engineering import span_figures, write_engineering_plots
+
+    written = span_figures(
+        spans,
+        BRIDGE_PANELS,
+        lambda s, cols: _figure(
             results,
             cols,
             f"{title} — span {s + 1} mid-span".strip(" —"),
             folder / f"bridge_midspan_span{s}.png",
-        )
-        if path:
-            written.append(path)
+        ),
+    )
     vehicles = sorted({n.split(".", 1)[0] for n in names if n.split(".", 1)[1] in dict(VEHICLE_PANELS)})
     for v in vehicles:
         cols = [(f"{v}.{q}", label) for q, label in VEHICLE_PANELS]
@@ -96,8 +97,6 @@ def write_plots(results: Sequence, folder: str | Path, title: str = "") -> list[
         )
         if path:
             written.append(path)
-    from cosim.plots_engineering import write_engineering_plots
-
     written += write_engineering_plots(results, folder, title, BRIDGE_PANELS, spans)
     return written
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import textwrap
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -275,19 +275,29 @@ def track_figure(results: Sequence, title: str, path: Path) -> Path | None:
     return path
 
 
-def write_engineering_plots(results: Sequence, folder: Path, title: str, bridge_panels, spans) -> list[Path]:
-    """The position plots per span and the track profile; returns the files written."""
+def span_figures(spans, panels, figure: Callable[[int, list[tuple[str, str]]], Path | None]) -> list[Path]:
+    """`figure(s, columns)` for each span s, columns the mid-span `panels` (quantity, label) of span s;
+    returns the files written (a figure with nothing to draw returns None)."""
     written = []
     for s in spans:
-        cols = [(f"bridge.{q}[{s}]", label) for q, label in bridge_panels]
-        path = position_figure(
+        path = figure(s, [(f"bridge.{q}[{s}]", label) for q, label in panels])
+        if path:
+            written.append(path)
+    return written
+
+
+def write_engineering_plots(results: Sequence, folder: Path, title: str, bridge_panels, spans) -> list[Path]:
+    """The position plots per span and the track profile; returns the files written."""
+    written = span_figures(
+        spans,
+        bridge_panels,
+        lambda s, cols: position_figure(
             results,
             cols,
             f"{title} — span {s + 1} mid-span against position".strip(" —"),
             folder / f"bridge_midspan_span{s}_position.png",
-        )
-        if path:
-            written.append(path)
+        ),
+    )
     path = track_figure(results, title, folder / "track_profile.png")
     if path:
         written.append(path)

@@ -36,20 +36,8 @@ class AxleKinematics:
     def __init__(self, travel: Travel, axle_offsets):
         self.travel = travel
         self.axle_offsets = np.asarray(axle_offsets, dtype=float)
-
-    @property
-    def start_time(self) -> float:
-        return self.travel.start_time
-
-    @property
-    def stop_time(self) -> float:
-        """Time from which the vehicle stands still for good (inf if it never does)."""
-        return self.travel.stop_time
-
-    @property
-    def max_distance(self) -> float:
-        """Distance travelled until it stops (inf if it never stops)."""
-        return self.travel.max_distance
+        self.stop_time = travel.stop_time  # from which it stands still for good (inf if never)
+        self.max_distance = travel.max_distance  # travelled until then (inf if it never stops)
 
     def positions(self, t: float) -> np.ndarray:
         """Path coordinates of every axle at time t."""

@@ -8,7 +8,7 @@ that need an FMU's model description (ports, units, contact count) are in `cosim
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Annotated, Any, ClassVar, Final, Literal, get_args
 
 from pydantic import (
@@ -261,9 +261,22 @@ def _short(value: Any) -> str:
 FreeParameters = Annotated[dict[str, Any], BeforeValidator(_check_free_parameters)]
 
 
-def _fmu_tag(value: Any, builtin: str) -> str:
+def _fmu_tag(value: Any, builtin: str, others: dict[str, str] | None = None) -> str:
+    """The member of a tagged union a table (or model) is, by its `fmu`: "builtin" for `builtin`
+    (also when `fmu` is absent), `others[fmu]` for another builtin FMU, else "file"."""
     fmu = value.get("fmu", builtin) if isinstance(value, dict) else getattr(value, "fmu", builtin)
+    if others and fmu in others:
+        return others[fmu]
     return "builtin" if fmu == builtin else "file"
+
+
+def _fmu_tagger(builtin: str, others: dict[str, str]) -> Callable[[Any], str]:
+    """`_fmu_tag` for one union, as a named function (pydantic's Discriminator wants a __name__)."""
+
+    def fmu_tag(value: Any) -> str:
+        return _fmu_tag(value, builtin, others)
+
+    return fmu_tag
 
 
 SENSOR_QUANTITIES = ("displacement", "velocity", "acceleration", "moment", "shear")
@@ -403,6 +416,8 @@ class BuiltinBridge(BuiltinBridgeResponse):
 
     builtin_kind: ClassVar[str | None] = "bridge"  # the FMU of cosim.build
 
+    # read-only accessors of this table (`duplicates` pairs their shape with cosim/fmu.py's
+    # FmuInstance properties: a shape only, the two share no logic to put in one place)
     @property
     def n_reactions(self) -> int:
         """Supports whose reaction is reported: the listed ones, else one per span end."""
@@ -530,18 +545,11 @@ class BuiltinModalBridge(Strict):
         return True
 
 
-def _bridge_tag(value: Any) -> str:
-    fmu = (
-        value.get("fmu", BUILTIN_BRIDGE) if isinstance(value, dict) else getattr(value, "fmu", BUILTIN_BRIDGE)
-    )
-    return "modal" if fmu == BUILTIN_MODAL_BRIDGE else _fmu_tag(value, BUILTIN_BRIDGE)
-
-
 Bridge = Annotated[
     Annotated[BuiltinBridge, Tag("builtin")]
     | Annotated[FileBridge, Tag("file")]
     | Annotated[BuiltinModalBridge, Tag("modal")],
-    Discriminator(_bridge_tag),
+    Discriminator(_fmu_tagger(BUILTIN_BRIDGE, {BUILTIN_MODAL_BRIDGE: "modal"})),
 ]
 
 
@@ -988,23 +996,13 @@ class MultibodyVehicle(VehicleBase):
         return "bilateral" if any(self.rigid_contact()) else "unilateral"
 
 
-def _vehicle_tag(value: Any) -> str:
-    fmu = (
-        value.get("fmu", BUILTIN_VEHICLE)
-        if isinstance(value, dict)
-        else getattr(value, "fmu", BUILTIN_VEHICLE)
-    )
-    if fmu == BUILTIN_MULTIBODY:
-        return "multibody"
-    return "builtin" if fmu == BUILTIN_VEHICLE else "file"
-
-
-# the tagged-union shape of `Bridge` again (`duplicates` pairs them): pydantic needs one alias per table
+# the tagged-union shape of `Bridge` again (`duplicates` pairs them): pydantic and the type checker
+# need one literal alias per table, and the members differ; the tagging itself is `_fmu_tag`
 Vehicle = Annotated[
     Annotated[BuiltinVehicle, Tag("builtin")]
     | Annotated[FileVehicle, Tag("file")]
     | Annotated[MultibodyVehicle, Tag("multibody")],
-    Discriminator(_vehicle_tag),
+    Discriminator(_fmu_tagger(BUILTIN_VEHICLE, {BUILTIN_MULTIBODY: "multibody"})),
 ]
 
 

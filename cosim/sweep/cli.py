@@ -7,19 +7,15 @@ from pathlib import Path
 
 import click
 
+from cosim.cli_options import no_progress_option, output_option
+
 EXIT_INCOMPLETE = 1  # some cases failed or did not converge (they are recorded; rerun to retry)
 SHOWN_ROWS = 40
 
 
 @click.command()
 @click.argument("sweep_file", metavar="SWEEP", type=click.Path(dir_okay=False, path_type=Path))
-@click.option(
-    "-o",
-    "--output",
-    "output_dir",
-    type=click.Path(file_okay=False, path_type=Path),
-    help="Output folder (default: the sweep's output_folder, else results/<sweep name>).",
-)
+@output_option("Output folder (default: the sweep's output_folder, else results/<sweep name>).")
 @click.option(
     "--scheduler",
     metavar="ADDRESS",
@@ -33,7 +29,7 @@ SHOWN_ROWS = 40
     help="Worker processes of the local cluster (default: the number of CPUs).",
 )
 @click.option("--list", "list_only", is_flag=True, help="List the cases (id and parameters) and exit.")
-@click.option("--no-progress", is_flag=True, help="Do not show the progress bar.")
+@no_progress_option
 @click.option("--no-plots", is_flag=True, help="Do not write the DAF / acceleration plot.")
 @click.option(
     "--only",
