@@ -265,8 +265,9 @@ def _fmu_tag(value: Any, builtin: str, others: dict[str, str] | None = None) -> 
     """The member of a tagged union a table (or model) is, by its `fmu`: "builtin" for `builtin`
     (also when `fmu` is absent), `others[fmu]` for another builtin FMU, else "file"."""
     fmu = value.get("fmu", builtin) if isinstance(value, dict) else getattr(value, "fmu", builtin)
-    if others and fmu in others:
-        return others[fmu]
+    for name, tag in (others or {}).items():  # by ==, not a lookup: `fmu` may be any (unhashable) value
+        if fmu == name:
+            return tag
     return "builtin" if fmu == builtin else "file"
 
 
