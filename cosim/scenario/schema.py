@@ -897,6 +897,12 @@ def build_library(name: str, options: dict[str, Any], gravity: float = 9.81):
                 raise ValueError('options: hslm takes exactly one option, train = "A1" … "A10"')
             return hslm_description(str(options["train"]), gravity)
         if name == "paper_vehicle":
+            offsets = options.get("axle_offsets")
+            for key in ("suspension_stiffness", "suspension_damping", "wheel_mass"):
+                if isinstance(offsets, list) and isinstance(options.get(key), list):
+                    options[key] = broadcast(
+                        options[key], len(offsets), f"options.{key}", "axle", "axle_offsets"
+                    )
             return paper_vehicle(gravity=gravity, **options)
         return LIBRARY[name](**options)
     except TypeError as exc:

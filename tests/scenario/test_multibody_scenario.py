@@ -183,3 +183,34 @@ def test_speed_profile_in_the_scenario_places_axles_as_the_fmu():
     )
     with pytest.raises(ScenarioError, match="stops on the bridge"):
         load_scenario(stop)
+
+
+def test_paper_vehicle_per_axle_options_are_one_per_axle_or_one_for_all():
+    options = dict(TRUCK, axle_offsets=[2.8, -2.8], suspension_stiffness=[1.6e6, 1.9e6, 2e6])
+    with pytest.raises(
+        ScenarioError, match=r"options\.suspension_stiffness: expected one entry per axle \(2"
+    ):
+        load_scenario(
+            scenario(
+                {
+                    "fmu": "builtin:multibody_vehicle",
+                    "description": {"library": "paper_vehicle", "options": options},
+                }
+            )
+        )
+    one = dict(options, suspension_stiffness=[1.6e6])
+    axles = (
+        load_scenario(
+            scenario(
+                {
+                    "fmu": "builtin:multibody_vehicle",
+                    "description": {"library": "paper_vehicle", "options": one},
+                }
+            )
+        )
+        .cases[0]
+        .scenario.vehicles[0]
+        .vehicle_description()
+        .axles
+    )
+    assert [a.stiffness for a in axles] == [1.6e6, 1.6e6]
