@@ -111,9 +111,6 @@ class ProfileMotion:
         times = np.asarray(times, dtype=float)
         return np.array([self.centroid(float(t)) for t in times.ravel()]).reshape(times.shape)
 
-    def velocity(self, t: float) -> float:
-        return self.profile.velocity(t - self.start_time)
-
     @property
     def stop_time(self) -> float:
         """Time from which the vehicle stands for good (inf if it never does)."""
