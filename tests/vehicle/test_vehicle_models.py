@@ -103,6 +103,17 @@ def test_braking_stops_and_never_reverses():
         assert motion.velocity(t) == 0.0
 
 
+def test_vectorised_centroids_and_the_inverse_of_the_travel():
+    motion = PathMotion(start_position=-5.0, speed=20.0, acceleration=-4.0, start_time=0.3)
+    times = np.linspace(0.0, 8.0, 801)  # before the start, braking, and standing from t = 5.3 s
+    assert np.array_equal(motion.centroids(times), [motion.centroid(t) for t in times])  # same operations
+    assert motion.max_distance == 50.0  # v²/(2|a|)
+    for d in (0.5, 10.0, 32.0, 49.999):
+        assert motion.centroid(motion.time_to_travel(d)) + 5.0 == pytest.approx(d, rel=1e-12)
+    assert motion.time_to_travel(0.0) == 0.3 and math.isinf(motion.time_to_travel(50.0 + 1e-9))
+    assert PathMotion(0.0, 10.0).time_to_travel(25.0) == 2.5
+
+
 def test_negative_speed_is_rejected():
     with pytest.raises(ValueError, match="speed"):
         PathMotion(0.0, -1.0)
