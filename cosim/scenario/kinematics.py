@@ -4,7 +4,10 @@ The arithmetic of the travel is the FMU cores' own (`vbi_vehicle.PathMotion` for
 and vehicles from a file, `vbi_multibody.ProfileMotion` for the multibody FMU), and the axle
 positions are formed as the FMUs form `wheel_x` (offset + reference position), so the scenario's
 checks, contact positions, static references and plots place every axle where the FMU does, to
-the bit.
+the bit. (The scenario layer's own arithmetic before, (x_c0 + a_i) + s(t), differed from the FMUs'
+by rounding only: at most 1.4e-14 m over every step of the bundled scenarios, with the arrival,
+exit and support-crossing times, the end time and the static references bit-identical; a multibody
+vehicle's constant acceleration followed the vehicle core's formula instead of its own FMU's.)
 """
 
 from __future__ import annotations
