@@ -68,9 +68,8 @@ class MovingForces:
     def __init__(self, plans, t0: float):
         from vbi_fmus.multibody_vehicle.vbi_multibody.description import VehicleDescription
         from vbi_fmus.multibody_vehicle.vbi_multibody.model import MovingForceTrain
-        from vbi_fmus.multibody_vehicle.vbi_multibody.motion import SpeedProfile
+        from vbi_fmus.multibody_vehicle.vbi_multibody.motion import ProfileMotion, SpeedProfile
 
-        self.t0 = t0
         self.index: dict[tuple[str, str], int] = {}
         chunks, self._vehicles = [], []
         size = 0
@@ -97,17 +96,16 @@ class MovingForces:
             block[3 * n : 4 * n] = 1.0
             block[-1] = model.max_carbody_acceleration
             axle_x = np.asarray(d.axle_offsets, dtype=float)
-            start = float(p.parameters.get("start_position", 0.0))
-            self._vehicles.append((p.name, size, n, axle_x, start, profile))
+            travel = ProfileMotion(float(p.parameters.get("start_position", 0.0)), profile, t0)
+            self._vehicles.append((p.name, size, n, axle_x, travel))
             chunks.append(block)
             size += len(block)
         self.values = np.concatenate(chunks)
 
     def publish(self, t: float) -> None:
         """The wheel positions at time t (the FMU's `_publish`; the other outputs are constant)."""
-        for _, at, n, axle_x, start, profile in self._vehicles:
-            x_ref = start + profile.distance(t - self.t0)
-            np.add(axle_x, x_ref, out=self.values[at : at + n])
+        for _, at, n, axle_x, travel in self._vehicles:
+            np.add(axle_x, travel.centroid(t), out=self.values[at : at + n])
 
     def follow(self, names: list[tuple[str, str]], road_w: np.ndarray) -> None:
         """wheel_z = contact_z = road_w of the named (vehicle, road_w[i]) inputs."""
