@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import textwrap
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -68,18 +68,16 @@ def supports(doc: dict[str, Any]) -> list[float]:
 
 def front_axle_position(doc: dict[str, Any], time: np.ndarray) -> np.ndarray:
     """x of the first vehicle's front axle at each time (the plots' abscissa)."""
-    from cosim.scenario.kinematics import AxleKinematics
+    from cosim.scenario.kinematics import constant_acceleration, profile_kinematics
 
     v = doc["vehicle"][0]
     offsets = v["axle_offsets"]
-    kin = AxleKinematics(
-        v["front_axle_start"] - offsets[0],
-        offsets,
-        v["speed"],
-        v.get("acceleration", 0.0),
-        doc["simulation"].get("start_time", 0.0),
-    )
-    return np.array([kin.positions(t)[0] for t in time])
+    start, t0 = v["front_axle_start"] - offsets[0], doc["simulation"].get("start_time", 0.0)
+    if v.get("speed_profile"):  # a multibody vehicle's
+        kin = profile_kinematics(start, offsets, v["speed"], v["speed_profile"], t0)
+    else:
+        kin = constant_acceleration(start, offsets, v["speed"], v.get("acceleration", 0.0), t0)
+    return kin.positions_at(np.asarray(time, dtype=float))[:, 0]
 
 
 def axle_marks(doc: dict[str, Any]) -> list[tuple[float, str]]:
@@ -277,19 +275,29 @@ def track_figure(results: Sequence, title: str, path: Path) -> Path | None:
     return path
 
 
-def write_engineering_plots(results: Sequence, folder: Path, title: str, bridge_panels, spans) -> list[Path]:
-    """The position plots per span and the track profile; returns the files written."""
+def span_figures(spans, panels, figure: Callable[[int, list[tuple[str, str]]], Path | None]) -> list[Path]:
+    """`figure(s, columns)` for each span s, columns the mid-span `panels` (quantity, label) of span s;
+    returns the files written (a figure with nothing to draw returns None)."""
     written = []
     for s in spans:
-        cols = [(f"bridge.{q}[{s}]", label) for q, label in bridge_panels]
-        path = position_figure(
+        path = figure(s, [(f"bridge.{q}[{s}]", label) for q, label in panels])
+        if path:
+            written.append(path)
+    return written
+
+
+def write_engineering_plots(results: Sequence, folder: Path, title: str, bridge_panels, spans) -> list[Path]:
+    """The position plots per span and the track profile; returns the files written."""
+    written = span_figures(
+        spans,
+        bridge_panels,
+        lambda s, cols: position_figure(
             results,
             cols,
             f"{title} — span {s + 1} mid-span against position".strip(" —"),
             folder / f"bridge_midspan_span{s}_position.png",
-        )
-        if path:
-            written.append(path)
+        ),
+    )
     path = track_figure(results, title, folder / "track_profile.png")
     if path:
         written.append(path)

@@ -8,7 +8,7 @@ that need an FMU's model description (ports, units, contact count) are in `cosim
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Annotated, Any, ClassVar, Final, Literal, get_args
 
 from pydantic import (
@@ -30,7 +30,7 @@ from vbi_fmus.bridge.vbi_bridge.parameters import (  # capacities of our FMUs: t
 from vbi_fmus.vehicle.vbi_vehicle import AXLE_FIELDS, MAX_AXLES
 
 from cosim.documents import SCHEMA_VERSION, Strict
-from cosim.scenario.kinematics import AxleKinematics
+from cosim.scenario.kinematics import AxleKinematics, constant_acceleration, profile_kinematics
 
 BUILTIN_BRIDGE: Final = "builtin:bridge"
 BUILTIN_MODAL_BRIDGE: Final = "builtin:modal_bridge"
@@ -261,9 +261,23 @@ def _short(value: Any) -> str:
 FreeParameters = Annotated[dict[str, Any], BeforeValidator(_check_free_parameters)]
 
 
-def _fmu_tag(value: Any, builtin: str) -> str:
+def _fmu_tag(value: Any, builtin: str, others: dict[str, str] | None = None) -> str:
+    """The member of a tagged union a table (or model) is, by its `fmu`: "builtin" for `builtin`
+    (also when `fmu` is absent), `others[fmu]` for another builtin FMU, else "file"."""
     fmu = value.get("fmu", builtin) if isinstance(value, dict) else getattr(value, "fmu", builtin)
+    for name, tag in (others or {}).items():  # by ==, not a lookup: `fmu` may be any (unhashable) value
+        if fmu == name:
+            return tag
     return "builtin" if fmu == builtin else "file"
+
+
+def _fmu_tagger(builtin: str, others: dict[str, str]) -> Callable[[Any], str]:
+    """`_fmu_tag` for one union, as a named function (pydantic's Discriminator wants a __name__)."""
+
+    def fmu_tag(value: Any) -> str:
+        return _fmu_tag(value, builtin, others)
+
+    return fmu_tag
 
 
 SENSOR_QUANTITIES = ("displacement", "velocity", "acceleration", "moment", "shear")
@@ -403,6 +417,8 @@ class BuiltinBridge(BuiltinBridgeResponse):
 
     builtin_kind: ClassVar[str | None] = "bridge"  # the FMU of cosim.build
 
+    # read-only accessors of this table (`duplicates` pairs their shape with cosim/fmu.py's
+    # FmuInstance properties: a shape only, the two share no logic to put in one place)
     @property
     def n_reactions(self) -> int:
         """Supports whose reaction is reported: the listed ones, else one per span end."""
@@ -530,18 +546,11 @@ class BuiltinModalBridge(Strict):
         return True
 
 
-def _bridge_tag(value: Any) -> str:
-    fmu = (
-        value.get("fmu", BUILTIN_BRIDGE) if isinstance(value, dict) else getattr(value, "fmu", BUILTIN_BRIDGE)
-    )
-    return "modal" if fmu == BUILTIN_MODAL_BRIDGE else _fmu_tag(value, BUILTIN_BRIDGE)
-
-
 Bridge = Annotated[
     Annotated[BuiltinBridge, Tag("builtin")]
     | Annotated[FileBridge, Tag("file")]
     | Annotated[BuiltinModalBridge, Tag("modal")],
-    Discriminator(_bridge_tag),
+    Discriminator(_fmu_tagger(BUILTIN_BRIDGE, {BUILTIN_MODAL_BRIDGE: "modal"})),
 ]
 
 
@@ -755,7 +764,9 @@ class VehicleBase(Strict):
         return self.front_axle_start - self.axle_offsets[0]
 
     def kinematics(self, start_time: float) -> AxleKinematics:
-        return AxleKinematics(
+        """Axle positions as the vehicle FMU computes them (for vehicles from a file: the contact
+        positions the scenario feeds the bridge)."""
+        return constant_acceleration(
             self.centroid_start, self.axle_offsets, self.speed, self.acceleration, start_time
         )
 
@@ -886,6 +897,12 @@ def build_library(name: str, options: dict[str, Any], gravity: float = 9.81):
                 raise ValueError('options: hslm takes exactly one option, train = "A1" … "A10"')
             return hslm_description(str(options["train"]), gravity)
         if name == "paper_vehicle":
+            offsets = options.get("axle_offsets")
+            for key in ("suspension_stiffness", "suspension_damping", "wheel_mass"):
+                if isinstance(offsets, list) and isinstance(options.get(key), list):
+                    options[key] = broadcast(
+                        options[key], len(offsets), f"options.{key}", "axle", "axle_offsets"
+                    )
             return paper_vehicle(gravity=gravity, **options)
         return LIBRARY[name](**options)
     except TypeError as exc:
@@ -960,13 +977,10 @@ class MultibodyVehicle(VehicleBase):
         return build_model(self.vehicle_description()).static_load
 
     def kinematics(self, start_time: float) -> AxleKinematics:
-        if self.speed_profile is None:
-            return super().kinematics(start_time)
-        from cosim.scenario.kinematics import ProfileKinematics
-
-        return ProfileKinematics(
-            self.centroid_start, self.axle_offsets, self.speed, self.speed_profile, start_time
-        )
+        """Axle positions as the multibody FMU computes them: its speed profile, or without one
+        constant `acceleration` from the start (the FMU's `MultibodyFmuParameters.profile`)."""
+        segments = self.speed_profile if self.speed_profile else [[0.0, self.acceleration]]
+        return profile_kinematics(self.centroid_start, self.axle_offsets, self.speed, segments, start_time)
 
     def fmu_parameters(self) -> dict[str, Any]:
         import json as _json
@@ -989,23 +1003,13 @@ class MultibodyVehicle(VehicleBase):
         return "bilateral" if any(self.rigid_contact()) else "unilateral"
 
 
-def _vehicle_tag(value: Any) -> str:
-    fmu = (
-        value.get("fmu", BUILTIN_VEHICLE)
-        if isinstance(value, dict)
-        else getattr(value, "fmu", BUILTIN_VEHICLE)
-    )
-    if fmu == BUILTIN_MULTIBODY:
-        return "multibody"
-    return "builtin" if fmu == BUILTIN_VEHICLE else "file"
-
-
-# the tagged-union shape of `Bridge` again (`duplicates` pairs them): pydantic needs one alias per table
+# the tagged-union shape of `Bridge` again (`duplicates` pairs them): pydantic and the type checker
+# need one literal alias per table, and the members differ; the tagging itself is `_fmu_tag`
 Vehicle = Annotated[
     Annotated[BuiltinVehicle, Tag("builtin")]
     | Annotated[FileVehicle, Tag("file")]
     | Annotated[MultibodyVehicle, Tag("multibody")],
-    Discriminator(_vehicle_tag),
+    Discriminator(_fmu_tagger(BUILTIN_VEHICLE, {BUILTIN_MULTIBODY: "multibody"})),
 ]
 
 
