@@ -193,17 +193,26 @@ class BridgeModel:
         if h not in self._sound_steps:  # refuse a mesh that round-off makes unsound (conditioning.py)
             self._check_step_size(h)
             self._sound_steps.add(h)
-        self._sample(x)
-        if self._kernel is not None:  # the same step in one compiled call
-            mass, stiffness, factor, work = self._kernel_inputs(h)
+        if self._kernel is not None:  # sampling (if x changed) and the step in one compiled call
+            key = x.tobytes()  # equal bytes are equal positions (see _sample)
+            resample = key != self._sampled_x
+            bands, work = self._kernel_inputs(h)
             alpha, beta = self.integrator.alpha, self.integrator.beta
-            self._kernel.newmark_step(
-                self.motion, self._probe_dofs, self._probe_weights, x, force, self._previous,
-                self._surface_table, mass, stiffness, factor, h, alpha, beta, work,
-                self._contact, self.midspan, self.maxima,
-            )  # fmt: skip
+            if resample:
+                self._resample_for_kernel(x)
+                self._kernel.sample_and_step(
+                    self._state, x, force, self._probe_dofs, self._probe_weights, self._surface_table,
+                    *self._kernel_tables, bands, h, alpha, beta, work,
+                )  # fmt: skip
+                self._sampled_x = key
+            else:
+                self._kernel.newmark_step(
+                    self._state, x, force, self._probe_dofs, self._probe_weights, self._surface_table,
+                    bands, h, alpha, beta, work,
+                )  # fmt: skip
             self.outputs = self._views
         else:
+            self._sample(x)
             self._advance(self._load(force), h)
             x_rate = (x - self.x_prev) / h
             force_rate = (force - self.force_prev) / h
@@ -249,6 +258,12 @@ class BridgeModel:
     def _choose_kernel(self) -> None:
         self._kernel = compiled.kernels() if self._kernel_applies() else None
         self._kernel_chosen = True
+        if self._kernel is not None:
+            edges, origin, length, scale, cell_dofs = self.probe._contact_cells
+            geometry = np.stack((np.append(edges, np.inf), origin, length))  # edges padded to n_cells
+            track = self.track.kernel_profiles()
+            self._kernel_tables = (track, geometry, scale, cell_dofs, _CONTACT)  # of sample_and_step
+            self._track_in_numpy = bool((track[:, 0] == 3.0).any())
 
     def _kernel_applies(self) -> bool:
         """The compiled step is this class's own load, Newmark average acceleration and outputs; a
@@ -256,17 +271,14 @@ class BridgeModel:
         own = type(self)._advance is BridgeModel._advance and type(self)._outputs is BridgeModel._outputs
         return own and type(self.integrator) is NewmarkAverageAcceleration
 
-    def _kernel_inputs(self, h: float) -> tuple[np.ndarray, ...]:
-        """Mass, stiffness and the effective factor for h in C order, and work arrays (cached)."""
+    def _kernel_inputs(self, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """Mass, stiffness and the effective factor for h stacked (3, 4, n) in C order, and the
+        work arrays (cached)."""
         found = self._kernel_arrays.get(h)
         if found is None:
             factor = self.integrator.effective_factor(h)
-            found = (
-                np.ascontiguousarray(self.integrator.mass.ab),
-                np.ascontiguousarray(self.integrator.stiffness.ab),
-                np.ascontiguousarray(factor.factor),
-                np.empty((6, self.beam.n_free)),
-            )
+            bands = (self.integrator.mass.ab, self.integrator.stiffness.ab, factor.factor)
+            found = (np.ascontiguousarray(np.stack(bands)), np.empty((6, self.beam.n_free)))
             if len(self._kernel_arrays) >= CACHED_STEP_SIZES:
                 self._kernel_arrays.clear()
             self._kernel_arrays[h] = found
@@ -319,6 +331,16 @@ class BridgeModel:
             self.track.surface_into(x, self._surface_table)
             self._sampled_x = key
 
+    def _resample_for_kernel(self, x: np.ndarray) -> None:
+        """Before a compiled step at new positions: size the row tables for len(x) contacts and
+        let numpy sample the track profiles the kernel does not (tabulated ones); the numpy
+        path's DOF lists become stale (the kernel rewrites the contact rows)."""
+        if len(self._probe_dofs) != 3 * len(x) + len(self._midspan_rows[0]):
+            self._size_probe_table(len(x))
+        if self._track_in_numpy:
+            self.track.surface_into(x, self._surface_table, numpy_only=True)
+        self._cells = self._load_dofs = None
+
     def _load(self, force: np.ndarray) -> np.ndarray:
         """Nodal loads −Σ F_i N(x_i)ᵀ at the sampled positions (a compressive force pushes down)."""
         rows = self._value_rows  # ProbeRows.spread with the DOF list flattened once per element change
@@ -350,16 +372,8 @@ class BridgeModel:
         """Write the contact rows (deflection and slope over u, deflection over u̇, per contact)
         before the mid-span rows, so that one gather and one product evaluate every output row
         (with `use_kernel`, by the compiled `probe_contacts`, the same numbers in one call)."""
-        n_c = len(x)
-        if len(self._probe_dofs) != 3 * n_c + len(self._midspan_rows[0]):
-            fixed_dofs, fixed_weights = self._midspan_rows
-            self._probe_dofs = np.vstack((np.zeros((3 * n_c, 8), dtype=np.intp), fixed_dofs))
-            self._probe_weights = np.vstack((np.zeros((3 * n_c, 8)), fixed_weights))
-            self._surface_table = np.empty((2, 2, n_c))
-            self._contact_dofs = self._probe_dofs[: 3 * n_c].reshape(n_c, 3, 8)  # contiguous views
-            self._contact_weights = self._probe_weights[: 3 * n_c].reshape(n_c, 3, 8)
-            self._value_rows = ProbeRows(self._contact_dofs[:, 0, :4], self._contact_weights[:, 0, :4])
-            self._cells = None
+        if len(self._probe_dofs) != 3 * len(x) + len(self._midspan_rows[0]):
+            self._size_probe_table(len(x))
         if use_kernel:
             assert self._kernel is not None
             tables = self.probe._contact_cells
@@ -373,6 +387,18 @@ class BridgeModel:
             self.probe.contact_dofs(cells, self._contact_dofs)
             self._load_dofs = self._contact_dofs[:, 0, :4].ravel()  # contiguous copy for bincount
             self._cells = key
+
+    def _size_probe_table(self, n_c: int) -> None:
+        """The output row tables (contact rows, then the mid-span rows) and the track table for
+        n_c contacts."""
+        fixed_dofs, fixed_weights = self._midspan_rows
+        self._probe_dofs = np.vstack((np.zeros((3 * n_c, 8), dtype=np.intp), fixed_dofs))
+        self._probe_weights = np.vstack((np.zeros((3 * n_c, 8)), fixed_weights))
+        self._surface_table = np.empty((2, 2, n_c))
+        self._contact_dofs = self._probe_dofs[: 3 * n_c].reshape(n_c, 3, 8)  # contiguous views
+        self._contact_weights = self._probe_weights[: 3 * n_c].reshape(n_c, 3, 8)
+        self._value_rows = ProbeRows(self._contact_dofs[:, 0, :4], self._contact_weights[:, 0, :4])
+        self._cells = None
 
     def _outputs(self, force, x_rate, force_rate) -> Outputs:
         """Outputs of the current motion at the sampled contact positions.

@@ -37,7 +37,7 @@ def kernel_mode() -> str:
 
 
 def kernels() -> ModuleType | None:
-    """The compiled kernels (`step_kernel.py`: `newmark_step`, `probe_contacts`), or None for the
+    """The compiled kernels (`step_kernel.py`: `sample_and_step`, `newmark_step`, `probe_contacts`), or None for the
     numpy path (see the module docstring)."""
     mode = kernel_mode()
     if mode == "numpy":

@@ -1,7 +1,10 @@
-"""The FE bridge's step compiled with numba: load, Newmark average acceleration, outputs, maxima.
+"""The FE bridge's step compiled with numba: contact rows, track, load, Newmark average
+acceleration, outputs, maxima.
 
-One call does what `BridgeModel.step` does with about forty numpy calls between sampling the
-contacts and the optional responses: spread the contact forces onto the nodal loads, form the
+One call does what `BridgeModel.step` does with about fifty numpy calls before the optional
+responses: when the positions changed, the contact rows and the track values at them (harmonic,
+constant and flat profiles; a tabulated one is sampled by numpy before the call), then spread the
+contact forces onto the nodal loads, form the
 Newmark right-hand side (banded mass and stiffness products), solve with the banded Cholesky
 factor of the effective matrix, update u, u̇, ü in place, evaluate every output row, the contact
 outputs and the maxima. Same formulas in the same order of operations as the numpy path, sums
@@ -12,6 +15,8 @@ rows as numpy's einsum does, so on this project's numpy/OpenBLAS the two paths a
 """
 
 from __future__ import annotations
+
+import math
 
 from llvmlite import ir
 from numba import njit, types
@@ -41,7 +46,14 @@ def probe_contacts(x, edges, origin, length, scale, cell_dofs, shapes, weights, 
     cell of every x (searchsorted right in `edges`), ξ, [1, ξ, ξ², ξ³] @ `shapes` (4, 24) summed as
     the BLAS product does (a fused multiply-add chain; for one contact, the two lanes of the
     matrix-vector kernel OpenBLAS uses then), times the cell's scale; weights and dofs (n, 3, 8)."""
-    n_edges = edges.shape[0]
+    n = x.shape[0]
+    _probe_rows(x, edges, edges.shape[0], origin, length, scale, cell_dofs, shapes,
+                weights.reshape(3 * n, 8), dofs.reshape(3 * n, 8))  # fmt: skip
+
+
+@njit(cache=True, nogil=True)
+def _probe_rows(x, edges, n_edges, origin, length, scale, cell_dofs, shapes, weights, dofs):
+    """`probe_contacts` into the first 3 n rows of the output row tables (3 n + …, 8)."""
     single = x.shape[0] == 1
     for i in range(x.shape[0]):
         xi_ = x[i]
@@ -71,8 +83,27 @@ def probe_contacts(x, edges, origin, length, scale, cell_dofs, shapes, weights, 
                     total = _fma(xi, shapes[1, column], total)
                     total = _fma(square, shapes[2, column], total)
                     total = _fma(cube, shapes[3, column], total)
-                weights[i, row, k] = total * scale[cell, row, k]
-                dofs[i, row, k] = cell_dofs[cell, row, k]
+                weights[3 * i + row, k] = total * scale[cell, row, k]
+                dofs[3 * i + row, k] = cell_dofs[cell, row, k]
+
+
+@njit(cache=True, nogil=True)
+def _sample_track(x, track, surface):
+    """Rows of `surface` (2, 2, n_c: [[r, r'], [c, c']]) whose profile `track` (2, 4) describes,
+    as `track.py`'s sample_into computes them: kind 0 flat (0, 0), 1 constant (level, 0),
+    2 harmonic a (1 − cos k x), a k sin k x (columns a, k, a·k); kind 3 was sampled by numpy."""
+    for p in range(2):
+        kind = track[p, 0]
+        if kind == 3.0:
+            continue
+        for i in range(x.shape[0]):
+            if kind == 2.0:
+                phase = track[p, 2] * x[i]
+                surface[p, 0, i] = (1.0 - math.cos(phase)) * track[p, 1]
+                surface[p, 1, i] = math.sin(phase) * track[p, 3]
+            else:
+                surface[p, 0, i] = track[p, 1]  # 0 for flat
+                surface[p, 1, i] = 0.0
 
 
 @njit(cache=True, nogil=True)
@@ -124,38 +155,61 @@ def _row_value(weights, dofs, flat):
 
 
 @njit(cache=True, nogil=True)
-def newmark_step(
-    motion,
-    probe_dofs,
-    probe_weights,
+def sample_and_step(
+    state,
     x,
     force,
-    previous,
+    probe_dofs,
+    probe_weights,
     surface,
-    mass,
-    stiffness,
-    factor,
+    track,
+    geometry,
+    scale,
+    cell_dofs,
+    shapes,
+    bands,
     h,
     alpha,
     beta,
     work,
-    contact,
-    midspan,
-    maxima,
 ):
-    """Advance `motion` (3, n: u, u̇, ü) by h under the end-of-step contact forces and write the
-    outputs: `contact` (3, n_c: w, w', ẇ), `midspan` (4, n_s), `maxima` (3, n_s); then the last
-    inputs `previous` (2, n_c) become x, force.
+    """`newmark_step` at new positions: first the contact rows (as `probe_contacts`) and the track
+    values at x (`_sample_track`). `track` (2, 4) describes the profiles; `geometry` (3, n_cells:
+    the edges with one pad, origin, length), `scale`, `cell_dofs` and `shapes` are the cell
+    tables of `probe_contacts`."""
+    _probe_rows(x, geometry[0], geometry.shape[1] - 1, geometry[1], geometry[2], scale, cell_dofs,
+                shapes, probe_weights, probe_dofs)  # fmt: skip
+    _sample_track(x, track, surface)
+    newmark_step(state, x, force, probe_dofs, probe_weights, surface, bands, h, alpha, beta, work)
 
-    `probe_dofs`/`probe_weights` (3 n_c + 4 n_s, 8: exactly 8 entries a row) are the output rows over the flat motion
-    (contact rows first, see `BridgeModel._contact_probe_table`); `surface` (2, 2, n_c) the track
-    [[r, r'], [c, c']]; `mass`, `stiffness`, `factor` (4, n) band storage; `work` (6, n).
+
+@njit(cache=True, nogil=True)
+def newmark_step(state, x, force, probe_dofs, probe_weights, surface, bands, h, alpha, beta, work):
+    """One `BridgeModel.step` at sampled positions: advance the motion by h under the
+    end-of-step contact forces and write the outputs and maxima; the last inputs then become x,
+    force. Few arguments: the dispatch of a numba call costs about 0.13 µs per array argument.
+
+    `state` is `BridgeModel._state`, flat: [u, u̇, ü (3 n) | x, F of the last call (2 n_c) |
+    w, w', ẇ (3 n_c) | mid-span rows (4 n_s) | maxima (3 n_s)]. `probe_dofs`/`probe_weights`
+    (3 n_c + 4 n_s, 8: exactly 8 entries a row) are the output rows over the flat motion (contact
+    rows first, see `BridgeModel._contact_probe_table`); `surface` (2, 2, n_c) the track
+    [[r, r'], [c, c']]; `bands` (3, 4, n) mass, stiffness and the effective factor in band
+    storage; `work` (6, n).
     """
-    n = motion.shape[1]
+    n = bands.shape[2]
     n_c = x.shape[0]
-    u = motion[0]
-    v = motion[1]
-    a = motion[2]
+    n_spans = (probe_dofs.shape[0] - 3 * n_c) // 4
+    mass = bands[0]
+    stiffness = bands[1]
+    factor = bands[2]
+    u = state[0:n]
+    v = state[n : 2 * n]
+    a = state[2 * n : 3 * n]
+    flat = state[0 : 3 * n]
+    previous = 3 * n  # offsets of the last inputs, contact outputs, mid-span rows, maxima
+    contact = previous + 2 * n_c
+    midspan = contact + 3 * n_c
+    maxima = midspan + 4 * n_spans
     load = work[0]
     inertia = work[1]
     c1v = work[2]
@@ -199,30 +253,28 @@ def newmark_step(
         u[j] = rhs[j]
         a[j] = a_new
     # output rows over the flat motion [u, u̇, ü]
-    flat = motion.reshape(3 * n)
     n_rows = probe_dofs.shape[0]
-    n_spans = midspan.shape[1]
     for r in range(n_rows):
         total = _row_value(probe_weights[r], probe_dofs[r], flat)
         if r < 3 * n_c:
             i = r // 3
             row = r - 3 * i
             if row < 2:
-                contact[row, i] = (total + surface[0, row, i]) - force[i] * surface[1, row, i]
+                state[contact + row * n_c + i] = (total + surface[0, row, i]) - force[i] * surface[1, row, i]
             else:
-                contact[2, i] = total  # N u̇, completed below
+                state[contact + 2 * n_c + i] = total  # N u̇, completed below
         else:
-            s = r - 3 * n_c
-            midspan[s // n_spans, s % n_spans] = total
+            state[midspan + r - 3 * n_c] = total
     for i in range(n_c):
-        x_rate = (x[i] - previous[0, i]) / h
-        force_rate = (force[i] - previous[1, i]) / h
-        contact[2, i] = (x_rate * contact[1, i] + contact[2, i]) - force_rate * surface[1, 0, i]
-        previous[0, i] = x[i]
-        previous[1, i] = force[i]
-    for row in range(3):
-        for s in range(n_spans):
-            value = abs(midspan[row, s])
-            current = maxima[row, s]
-            if current == current and not current >= value:  # np.maximum: NaN wins
-                maxima[row, s] = value
+        x_rate = (x[i] - state[previous + i]) / h
+        force_rate = (force[i] - state[previous + n_c + i]) / h
+        slope = state[contact + n_c + i]
+        wdot = state[contact + 2 * n_c + i]
+        state[contact + 2 * n_c + i] = (x_rate * slope + wdot) - force_rate * surface[1, 0, i]
+        state[previous + i] = x[i]
+        state[previous + n_c + i] = force[i]
+    for s in range(3 * n_spans):
+        value = abs(state[midspan + s])
+        current = state[maxima + s]
+        if current == current and not current >= value:  # np.maximum: NaN wins
+            state[maxima + s] = value

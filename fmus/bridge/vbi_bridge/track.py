@@ -215,11 +215,34 @@ class Track:
             self.compliance.slope(x),
         )
 
-    def surface_into(self, x: np.ndarray, out: np.ndarray) -> None:
-        """The same values written into out (2, 2, n): [[r, r'], [1/k_b, d(1/k_b)/dx]]."""
+    def surface_into(self, x: np.ndarray, out: np.ndarray, numpy_only: bool = False) -> None:
+        """The same values written into out (2, 2, n): [[r, r'], [1/k_b, d(1/k_b)/dx]]; with
+        `numpy_only`, only the rows of profiles that the compiled step does not sample (kind 3 in
+        `kernel_profiles`)."""
         for profile, rows in ((self.irregularity, out[0]), (self.compliance, out[1])):
+            if numpy_only and _kernel_profile(profile)[0] != 3.0:
+                continue
             sample = getattr(profile, "sample_into", None)
             if sample is not None:
                 sample(x, rows)
             else:
                 rows[0], rows[1] = profile.value(x), profile.slope(x)
+
+    def kernel_profiles(self) -> np.ndarray:
+        """Irregularity and compliance as rows (kind, a, b, c) for the compiled step
+        (`step_kernel._sample_track`, the same operations as their `sample_into`): kind 0 flat,
+        1 constant (level a), 2 harmonic (amplitude a, wavenumber b, c = a·b); 3 any other profile,
+        which `surface_into(..., numpy_only=True)` samples before the compiled call."""
+        return np.array([_kernel_profile(self.irregularity), _kernel_profile(self.compliance)])
+
+
+def _kernel_profile(profile) -> tuple[float, float, float, float]:
+    """One row of `Track.kernel_profiles` (exact classes only: a subclass may sample otherwise)."""
+    kind = type(profile)
+    if kind is FlatProfile:
+        return (0.0, 0.0, 0.0, 0.0)
+    if kind is ConstantProfile:
+        return (1.0, profile.level, 0.0, 0.0)
+    if kind is HarmonicProfile:
+        return (2.0, profile.amplitude, profile.wavenumber, profile.amplitude * profile.wavenumber)
+    return (3.0, 0.0, 0.0, 0.0)
