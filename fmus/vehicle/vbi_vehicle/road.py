@@ -48,11 +48,14 @@ class RoadSequence:
         # rows: w at t_n, t_{n-1}, t_{n-2}, then w' and w'' at t_n
         self._data = np.zeros((5, n)) if data is None else data
         self.w, self.wdot, self.wddot = self._data[0], self._data[3], self._data[4]
+        # views that `advance` reads and writes: the last three w, w at t_{n-1}, the shift
+        self._history, self._older = self._data[:3], self._data[1]
+        self._shift_from, self._shift_to = self._data[0:2], self._data[1:3]
         # (t_n - t_{n-1}, t_{n-1} - t_{n-2}); None until the first step extends the history before t0
         self._steps: tuple[float, float] | None = None
-        self._weights: dict[tuple, np.ndarray] = {}
+        # per (h, t_n - t_{n-1}, t_{n-1} - t_{n-2}): the weights of w'' and of the backward w'
+        self._weights: dict[tuple, tuple] = {}
         self.start_pending = False
-        self._rate_weights: dict[tuple, np.ndarray] = {}
 
     def start(self, w, wdot) -> None:
         """Begin the history at t0 with displacement w, rate wdot and zero acceleration.
@@ -74,51 +77,52 @@ class RoadSequence:
         """
         return (np.asarray(w_new, dtype=float) - self.w) / h
 
-    def _weights_for(self, key: tuple) -> np.ndarray:
+    def _weights_for(self, key: tuple) -> tuple:
+        """(c0, c[1:], d0, d1, d2) for steps `key` = (h, h1, h2): w'' = c0 w+ + c[1:] · (w, w-, w--)
+        and the backward w' = d0 w+ + d1 w + d2 w-, as Python floats where a scalar multiplies
+        (the same products as with the arrays' own entries), cached: the steps repeat."""
         weights = self._weights.get(key)
         if weights is None:
             if len(self._weights) > 8:
                 self._weights.clear()
-            weights = backward_second_derivative_weights(*key)
+            c = backward_second_derivative_weights(*key)
+            d = backward_first_derivative_weights(key[0], key[1])
+            weights = (float(c[0]), c[1:], float(d[0]), float(d[1]), float(d[2]))  # c[1:] as before: a view
             self._weights[key] = weights
         return weights
 
-    def _rate_weights_for(self, key: tuple) -> np.ndarray:
-        weights = self._rate_weights.get(key)
-        if weights is None:
-            if len(self._rate_weights) > 8:
-                self._rate_weights.clear()
-            weights = backward_first_derivative_weights(*key)
-            self._rate_weights[key] = weights
-        return weights
-
     def advance(self, h: float, w_new, wdot_new) -> None:
-        """Move to t+h with the road displacement (and, for source "input", the rate) at t+h."""
+        """Move to t+h with the road displacement (and, for source "input", the rate) at t+h.
+
+        Written in place, in the order that keeps every value the formulas need: w'' and w' from
+        the history, then the history shifts.
+        """
         data = self._data
-        w, wdot = self.w, self.wdot
         h = float(h)
         if type(w_new) is not np.ndarray or w_new.dtype != float:
             w_new = np.asarray(w_new, dtype=float)
         self.start_pending = False
-        if self._steps is None:
-            data[1] = w - h * wdot
-            data[2] = w - 2.0 * h * wdot
-            self._steps = (h, h)
-        c = self._weights_for((h,) + self._steps)
-        wddot = c[0] * w_new + c[1:] @ data[:3]
+        steps = self._steps
+        if steps is None:
+            data[1] = self.w - h * self.wdot
+            data[2] = self.w - 2.0 * h * self.wdot
+            steps = (h, h)
+        c0, c_rest, d0, d1, d2 = self._weights_for((h, steps[0], steps[1]))
+        wddot = self.wddot  # no formula reads the old w''
+        np.add(w_new * c0, c_rest @ self._history, out=wddot)
         source = self.source
-        if source == "backward":
-            d = self._rate_weights_for((h, self._steps[0]))
-            wdot_next = d[0] * w_new + d[1] * data[0] + d[2] * data[1]
+        wdot = self.wdot
+        if source == "backward":  # d0 w+ + d1 w + d2 w-, summed left to right
+            np.multiply(w_new, d0, out=wdot)
+            wdot += d1 * self.w
+            wdot += d2 * self._older
         elif source == "newmark":
-            wdot_next = (2.0 / h) * (w_new - w) - wdot
+            np.subtract((2.0 / h) * (w_new - self.w), wdot, out=wdot)
         else:
-            wdot_next = np.asarray(wdot_new, dtype=float)
-        data[1:3] = data[0:2]
-        self._steps = (h, self._steps[0])
-        data[0] = w_new
-        data[3] = wdot_next
-        data[4] = wddot
+            wdot[:] = np.asarray(wdot_new, dtype=float)
+        self._shift_to[:] = self._shift_from
+        self._steps = (h, steps[0])
+        self.w[:] = w_new
 
     def get_state(self) -> tuple:
         return self._data.copy(), self._steps, self.start_pending
