@@ -24,6 +24,7 @@ from scipy.sparse import csr_matrix
 from ._vehicle import BufferedState, ContactStep, RoadSequence
 from .assembly import assemble, constraint_basis
 from .description import VehicleDescription
+from .products import RowProduct
 
 
 def _compact(A: np.ndarray):
@@ -110,6 +111,7 @@ class MultibodyModel(BufferedState):
         self._wheel_index = _index(wheel)
         self._M_w, self._K_w, self._C_w = M[wheel], self.K[wheel], self.C[wheel]
         self._reaction_rows = _compact(np.hstack([self._K_w, self._C_w, self._M_w]))  # over x = (y, ẏ, ÿ)
+        self._reaction = RowProduct(self._reaction_rows)
         self._inverse: dict[float, tuple] = {}
         # body outputs: rows of P (over y) giving each body's bounce and pitch
         self.body_names = [b.name for b in d.bodies]
@@ -120,6 +122,7 @@ class MultibodyModel(BufferedState):
             if it is not None:
                 pitch[k] = P[it]
         self._body_rows = _compact(np.vstack([Z, pitch]))  # (2 bodies, ny)
+        self._body = RowProduct(self._body_rows)
         self.carbody = np.array([b.carbody for b in d.bodies], dtype=bool)
         self._carbody_rows = Z[self.carbody]
         self._contact: ContactStep | None = None
@@ -224,7 +227,6 @@ class MultibodyModel(BufferedState):
             ny = self._dofs.shape[1]
             free = np.arange(ny)[self._free]
             prescribed = np.arange(ny)[self._prescribed]
-            nf = len(free)
 
             def select(rows, block):
                 S = np.zeros((len(rows), 3 * ny))
@@ -248,7 +250,8 @@ class MultibodyModel(BufferedState):
             Phi = np.vstack([R, V, A])
             IE = inverse @ self._E
             Psi = np.vstack([IE, 0.5 * h * c0 * IE, c0 * IE])
-            found = (_compact(Phi), _compact(Psi), nf)
+            Phi, Psi = _compact(Phi), _compact(Psi)
+            found = (Phi, Psi, RowProduct(Phi), RowProduct(Psi))  # the matrices and their products
             self._inverse[h] = found
         return found[0], found[1]
 
@@ -289,11 +292,14 @@ class MultibodyModel(BufferedState):
             dofs[0, prescribed], dofs[1, prescribed], dofs[2, prescribed] = (
                 road.w[rigid], road.wdot[rigid], road.wddot[rigid]
             )  # fmt: skip
-        Phi, Psi = self.step_matrices(h)
-        new = Phi @ self._x
+        found = self._inverse.get(h)
+        if found is None:
+            self.step_matrices(h)
+            found = self._inverse[h]
+        new = found[2](self._x)  # Φ x (products.py: the bits of Φ @ x)
         if len(self._tyred):
             tyred = self._tyred
-            new += Psi @ (self._kt * road.w[tyred] + self._ct * road.wdot[tyred])
+            new += found[3](self._kt * road.w[tyred] + self._ct * road.wdot[tyred])
         dofs[:, free] = new.reshape(3, -1)
         self._update_outputs()
 
@@ -304,7 +310,7 @@ class MultibodyModel(BufferedState):
 
     def _update_outputs(self) -> None:
         force = self.contact_force
-        np.add(self.static_load, self._reaction_rows @ self._x, out=force)
+        np.add(self.static_load, self._reaction(self._x), out=force)
         tyred = self._tyred
         y, yd = self._dofs[0], self._dofs[1]
         if len(tyred):
@@ -327,7 +333,7 @@ class MultibodyModel(BufferedState):
     def body_motion(self) -> np.ndarray:
         """Rows z, ż, z̈, θ, θ̇, θ̈; one column per body."""
         nb = len(self.body_names)
-        both = self._body_rows @ self._dofs.T  # (2 nb, 3): z rows, then pitch; columns y, ẏ, ÿ
+        both = self._body.columns(self._dofs.T)  # (2 nb, 3): z rows, then pitch; columns y, ẏ, ÿ
         return np.asarray(both).reshape(2, nb, 3).transpose(0, 2, 1).reshape(6, nb)
 
 
