@@ -31,30 +31,32 @@ class AffineStep:
         # the model keeps [dofs, road] at the start of one buffer: the state vector s is a view
         self._state = model._buffer[: self._n_dofs + self._road.size]
         self._inputs = np.zeros(2 * self._n)
+        self._road_w, self._road_wdot = self._inputs[: self._n], self._inputs[self._n :]
+        self._new = np.empty(self._state.size)  # T s + U u, before it becomes the state
         self._rate_input = model.road.source == "input"  # otherwise road_wdot is ignored (may be None)
         self._maps: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def step(self, h: float, road_w, road_wdot) -> None:
         """Advance by h with the road displacement (and rate) under each wheel at t+h."""
-        model, road = self.model, self.model.road
+        road = self.model.road
         h = float(h)
-        key = (h, road._steps)
-        maps = self._maps.get(key)
+        previous = road._steps
+        maps = self._maps.get((h, previous))
         if maps is None:
             maps = self._identify(h)
             if len(self._maps) >= self._CACHE_SIZE:
                 self._maps.clear()
-            self._maps[key] = maps
+            self._maps[(h, previous)] = maps
         T, U, G = maps
-        s, u = self._state, self._inputs
-        u[: self._n] = road_w
+        s, new = self._state, self._new
+        self._road_w[:] = road_w
         if self._rate_input:
-            u[self._n :] = road_wdot
-        new = T @ s
-        new += U @ u
+            self._road_wdot[:] = road_wdot
+        np.matmul(T, s, out=new)  # T @ s, into a buffer
+        new += U @ self._inputs
         s[:] = new
-        previous = road._steps
         road._steps = (h, previous[0] if previous is not None else h)
+        model = self.model
         np.add(model.static_load, G @ new, out=model.contact_force)
 
     def _identify(self, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
