@@ -2,6 +2,8 @@
 
     python benchmarks/vehicle_costs.py                       # the FMUs built from this tree
     python benchmarks/vehicle_costs.py --vehicle-fmu A.fmu --multibody-fmu B.fmu   # other builds
+    python benchmarks/vehicle_costs.py --against /work/main --steps 1000   # paired: that tree's FMUs
+                                                                          # and this tree's, alternated
 
 Each FMU is driven as the master drives it, without the master: per step setReal of the road
 inputs, doStep, getReal of the outputs the scenario layer reads, and one get/set/free FMU state
@@ -14,8 +16,14 @@ other processes. Read ratios, not absolute µs.
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -82,7 +90,7 @@ def time_calls(path: str, parameters: dict, n: int, steps: int = 3000, blocks: i
         total = do = state = 0.0
         for _k in range(steps):
             x += 0.08
-            w = (1e-3 * np.sin(x + phase)).tolist()
+            w = (1e-3 * (np.sin(x + phase) - np.sin(phase))).tolist()  # 0 at t0: no jump at the first step
             t0 = clock()
             s = fmu.getFMUstate()
             fmu.setFMUstate(s)
@@ -112,29 +120,101 @@ def multibody_parameters(description) -> dict:
     return {"description": description.to_json(), "speed": 50.0}
 
 
+def measure(vehicle: str, multibody: str, steps: int, coaches: int) -> list[tuple]:
+    """(label, set+doStep+get µs, doStep µs, get/set/free state µs) of the car, one coach and a train."""
+    from vbi_fmus.multibody_vehicle.vbi_multibody.library import coach, train
+
+    rows = [("vehicle FMU, Example 2 car (2 axles)", *time_calls(vehicle, EXAMPLE2_VEHICLE, 2, steps))]
+    rows.append(
+        (
+            "multibody FMU, one coach (4 axles)",
+            *time_calls(multibody, multibody_parameters(coach()), 4, steps),
+        )
+    )
+    many = train(coaches)
+    label = f"multibody FMU, {coaches}-coach train ({many.n_axles} axles)"
+    rows.append((label, *time_calls(multibody, multibody_parameters(many), many.n_axles, steps)))
+    return rows
+
+
+def build_fmus(tree: str | None) -> tuple[str, str]:
+    """The vehicle and multibody FMUs built from this checkout, or from `tree` (in a subprocess
+    with that checkout's code first on the path and its own build cache)."""
+    if tree is None:
+        from cosim.build import build_fmu
+
+        return str(build_fmu("vehicle")), str(build_fmu("multibody_vehicle"))
+    links = Path(tempfile.mkdtemp(prefix="vehicle_costs_tree_"))
+    (links / "vbi_fmus").symlink_to(Path(tree).resolve() / "fmus")
+    code = (
+        f"import sys; sys.path[:0] = [{str(Path(tree).resolve())!r}, {str(links)!r}]; "
+        "from cosim.build import build_fmu; print(build_fmu('vehicle')); print(build_fmu('multibody_vehicle'))"
+    )
+    env = dict(os.environ, COSIM_CACHE=str(links / "cache"))
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True, env=env)
+    vehicle, multibody = out.stdout.split()[-2:]
+    return vehicle, multibody
+
+
+def paired(against: str, steps: int, coaches: int, repeats: int) -> dict[str, list[tuple]]:
+    """Medians of `repeats` alternated subprocess runs with the FMUs of `against` and of this tree
+    (one process each: pythonfmu FMUs of two builds cannot share one, their modules collide)."""
+    fmus = {"before": build_fmus(against), "after": build_fmus(None)}
+    runs: dict[str, list[list]] = {"before": [], "after": []}
+    for _ in range(repeats):
+        for label, (vehicle, multibody) in fmus.items():
+            with tempfile.NamedTemporaryFile(suffix=".json") as out:
+                command = [sys.executable, __file__, "--vehicle-fmu", vehicle, "--multibody-fmu", multibody]
+                command += ["--steps", str(steps), "--coaches", str(coaches), "--json", out.name]
+                subprocess.run(command, check=True, capture_output=True)
+                runs[label].append(json.loads(Path(out.name).read_text()))
+    return {
+        label: [
+            (rows[0][k][0], *(statistics.median(r[k][j] for r in rows) for j in (1, 2, 3)))
+            for k in range(len(rows[0]))
+        ]
+        for label, rows in runs.items()
+    }
+
+
+def print_rows(rows: list[tuple], coaches: int) -> None:
+    print(f"{'FMU':52s} {'step µs':>9s} {'doStep µs':>10s} {'get/set state µs':>17s}")
+    for name, step, do, state in rows:
+        print(f"{name:52s} {step:9.1f} {do:10.1f} {state:17.1f}")
+    car, one, trained = rows
+    print(f"train / one coach, set+doStep+get: {trained[1] / one[1]:.2f}; doStep: {trained[2] / one[2]:.2f}")
+    print(
+        f"train / Example 2 car, set+doStep+get: {trained[1] / car[1]:.2f}; doStep: {trained[2] / car[2]:.2f}"
+    )
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--vehicle-fmu")
     parser.add_argument("--multibody-fmu")
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--coaches", type=int, default=20)
+    parser.add_argument("--against", help="a checkout of the code before: its FMUs measured in the same run")
+    parser.add_argument("--repeats", type=int, default=3, help="alternated runs with --against")
+    parser.add_argument("--json", type=Path, help="write the rows as JSON")
     args = parser.parse_args(argv)
-    from vbi_fmus.multibody_vehicle.vbi_multibody.library import coach, train
-
-    from cosim.build import build_fmu
-
-    vehicle = args.vehicle_fmu or str(build_fmu("vehicle"))
-    multibody = args.multibody_fmu or str(build_fmu("multibody_vehicle"))
-    rows = [("vehicle FMU, Example 2 car (2 axles)", *time_calls(vehicle, EXAMPLE2_VEHICLE, 2, args.steps))]
-    one = time_calls(multibody, multibody_parameters(coach()), 4, args.steps)
-    many = train(args.coaches)
-    rows.append(("multibody FMU, one coach (4 axles)", *one))
-    trained = time_calls(multibody, multibody_parameters(many), many.n_axles, args.steps)
-    rows.append((f"multibody FMU, {args.coaches}-coach train ({many.n_axles} axles)", *trained))
-    print(f"{'FMU':52s} {'step µs':>9s} {'doStep µs':>10s} {'get/set state µs':>17s}")
-    for name, step, do, state in rows:
-        print(f"{name:52s} {step:9.1f} {do:10.1f} {state:17.1f}")
-    print(f"train / one coach, set+doStep+get: {trained[0] / one[0]:.2f}; doStep: {trained[1] / one[1]:.2f}")
+    if args.against:
+        result = paired(args.against, args.steps, args.coaches, args.repeats)
+        for label in ("before", "after"):
+            print(
+                f"{label} ({args.against if label == 'before' else 'this tree'}), medians of {args.repeats}:"
+            )
+            print_rows(result[label], args.coaches)
+        print("after / before, set+doStep+get and doStep:")
+        for b, a in zip(result["before"], result["after"]):
+            print(f"  {a[0]:52s} {a[1] / b[1]:.2f} {a[2] / b[2]:.2f}")
+        return
+    vehicle = args.vehicle_fmu or build_fmus(None)[0]
+    multibody = args.multibody_fmu or build_fmus(None)[1]
+    rows = measure(vehicle, multibody, args.steps, args.coaches)
+    if args.json:
+        args.json.write_text(json.dumps(rows))
+    print_rows(rows, args.coaches)
 
 
 if __name__ == "__main__":
