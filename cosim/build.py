@@ -1,7 +1,11 @@
 """Build the project's own FMUs from source with pythonfmu, cached by a hash of the sources.
 
 The build runs in a subprocess so that the builder's imports never enter this interpreter's
-`sys.modules` (pythonfmu FMUs share the host's interpreter). The model description is then
+`sys.modules` (pythonfmu FMUs share the host's interpreter). Modules that several FMUs bundle
+(the shared slave base, a wrapper script another FMU subclasses) go in under names that carry
+their content hash, and the imports of them are rewritten to those names (`stage_script`): FMUs
+of the same sources share one module in a host, FMUs of different sources each run their own.
+The model description is then
 completed with the `<InitialUnknowns>` element that pythonfmu leaves out and with our vendor
 annotation declaring end-of-step input timing (docs/interface.md, "Step semantics").
 """
@@ -11,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -43,11 +48,13 @@ class FmuSource:
 
     script: Path
     package: Path
-    extra: tuple[Path, ...] = ()  # further files or packages bundled (the modal bridge reuses the FE one's)
+    extra: tuple[Path, ...] = ()  # further packages bundled (the modal bridge reuses the FE one's)
+    # modules bundled under content-hashed names (`stage_script`), each after those it imports
+    shared: tuple[Path, ...] = ()
 
     @property
     def files(self) -> list[Path]:
-        found = [self.script]
+        found = [self.script, *self.shared]
         for root in (self.package, *self.extra):
             found += (
                 [root]
@@ -57,20 +64,23 @@ class FmuSource:
         return found
 
 
+SLAVE_BASE = FMU_SOURCES / "vbi_slave_base.py"  # the FMI plumbing of every slave script
+BRIDGE_SCRIPT = FMU_SOURCES / "bridge" / "vbi_bridge_fmu.py"
+VEHICLE_SCRIPT = FMU_SOURCES / "vehicle" / "vbi_vehicle_fmu.py"
 SOURCES = {
-    "bridge": FmuSource(FMU_SOURCES / "bridge" / "vbi_bridge_fmu.py", FMU_SOURCES / "bridge" / "vbi_bridge"),
-    "vehicle": FmuSource(
-        FMU_SOURCES / "vehicle" / "vbi_vehicle_fmu.py", FMU_SOURCES / "vehicle" / "vbi_vehicle"
-    ),
+    "bridge": FmuSource(BRIDGE_SCRIPT, FMU_SOURCES / "bridge" / "vbi_bridge", shared=(SLAVE_BASE,)),
+    "vehicle": FmuSource(VEHICLE_SCRIPT, FMU_SOURCES / "vehicle" / "vbi_vehicle", shared=(SLAVE_BASE,)),
     "multibody_vehicle": FmuSource(
         FMU_SOURCES / "multibody_vehicle" / "vbi_multibody_fmu.py",
         FMU_SOURCES / "multibody_vehicle" / "vbi_multibody",
-        (FMU_SOURCES / "vehicle" / "vbi_vehicle", FMU_SOURCES / "vehicle" / "vbi_vehicle_fmu.py"),
+        (FMU_SOURCES / "vehicle" / "vbi_vehicle",),
+        (SLAVE_BASE, VEHICLE_SCRIPT),
     ),
     "modal_bridge": FmuSource(
         FMU_SOURCES / "modal_bridge" / "vbi_modal_bridge_fmu.py",
         FMU_SOURCES / "modal_bridge" / "vbi_modal_bridge",
-        (FMU_SOURCES / "bridge" / "vbi_bridge", FMU_SOURCES / "bridge" / "vbi_bridge_fmu.py"),
+        (FMU_SOURCES / "bridge" / "vbi_bridge",),
+        (SLAVE_BASE, BRIDGE_SCRIPT),
     ),
 }
 
@@ -96,6 +106,43 @@ def source_hash(source: FmuSource) -> str:
     return digest.hexdigest()[:16]
 
 
+def _hashed_imports(text: str, names: dict[str, str]) -> tuple[str, set[str]]:
+    """`text` with `from NAME import ...` of each key of `names` turned into the hashed name, and
+    the keys it imported; the plain `import NAME` form would bind the hashed name, so it is refused."""
+    used = set()
+    for name, hashed in names.items():
+        if re.search(rf"^\s*import\s+{name}\b", text, re.M):
+            raise BuildError(f"import {name}: FMU scripts import shared modules as `from {name} import ...`")
+        text, n = re.subn(rf"^(\s*)from\s+{name}\s+import\b", rf"\1from {hashed} import", text, flags=re.M)
+        if n:
+            used.add(name)
+    return text, used
+
+
+def stage_script(source: FmuSource, folder: Path) -> tuple[Path, list[Path]]:
+    """Write into `folder` the slave script and the shared modules it bundles, each shared module
+    as `<name>_<sha256[:16]>.py` of its text (with its own imports of shared modules already
+    rewritten, so the hash covers them) and every import of one rewritten to that name.
+    Returns (script, shared module files)."""
+    names: dict[str, str] = {}
+    files, used = [], set()
+    for module in source.shared:
+        text, imported = _hashed_imports(module.read_text(encoding="utf-8"), names)
+        used |= imported
+        hashed = f"{module.stem}_{hashlib.sha256(text.encode()).hexdigest()[:16]}"
+        path = folder / f"{hashed}.py"
+        path.write_text(text, encoding="utf-8")
+        names[module.stem] = hashed
+        files.append(path)
+    text, imported = _hashed_imports(source.script.read_text(encoding="utf-8"), names)
+    missing = set(names) - used - imported
+    if missing:  # bundled but never imported: the script must import it (or it must not be listed)
+        raise BuildError(f"{source.script.name}: imports none of {sorted(missing)} (FmuSource.shared)")
+    script = folder / source.script.name
+    script.write_text(text, encoding="utf-8")
+    return script, files
+
+
 def build_fmu(kind: str, dest: Path | None = None, force: bool = False) -> Path:
     """Return the path of our `kind` FMU ("bridge", "vehicle" or "modal_bridge"), building it if its
     sources changed."""
@@ -111,22 +158,26 @@ def build_fmu(kind: str, dest: Path | None = None, force: bool = False) -> Path:
         return target
     folder.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="cosim-build-") as tmp:
+        staged = Path(tmp) / "staged"
+        staged.mkdir()
+        script, shared = stage_script(source, staged)
         cmd = [
             sys.executable,
             "-m",
             "pythonfmu",
             "build",
             "-f",
-            str(source.script),
+            str(script),
             "-d",
             tmp,
             "--handle-state",
             "--serialize-state",
             str(source.package),
-            *(str(p) for p in source.extra),
+            *(str(p) for p in (*source.extra, *shared)),
         ]
-        env = dict(os.environ)  # the build imports the script: bundled extras must be importable
-        paths = list(dict.fromkeys(str(p.parent) for p in source.extra)) + [env.get("PYTHONPATH", "")]
+        env = dict(os.environ)  # the build imports the script: bundled packages must be importable
+        packages = (source.package, *source.extra)
+        paths = list(dict.fromkeys(str(p.parent) for p in packages)) + [env.get("PYTHONPATH", "")]
         env["PYTHONPATH"] = os.pathsep.join(p for p in paths if p)
         proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp, env=env)
         built = list(Path(tmp).glob("*.fmu"))

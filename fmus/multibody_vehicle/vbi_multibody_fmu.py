@@ -3,7 +3,8 @@
 The vehicle (or a whole train, one block) comes as a JSON description in the String parameter
 `description` (written by the scenario layer; the text itself, not a file path, so sweep workers
 need no shared files). Everything else (contact interface, initialisation, states, errors) is the
-vehicle FMU's `VehicleSlave`, bundled with this FMU together with `vbi_vehicle`.
+vehicle FMU's `VehicleSlave`, bundled with this FMU (under a content-hashed name, cosim/build.py)
+together with `vbi_vehicle`.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from vbi_vehicle_fmu import BODY_UNITS, VehicleSlave
 MAX_BODIES = 64
 
 # one reference of this module's namespace to itself: pythonfmu 0.7 releases one it does not own
-# at every instantiation (vbi_vehicle_fmu._MODULE_DICT_REFERENCES)
+# at every instantiation (vbi_slave_base._MODULE_DICT_REFERENCES)
 _NAMESPACE = globals()
 
 
