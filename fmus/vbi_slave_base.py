@@ -17,7 +17,6 @@ from __future__ import annotations
 import pickle
 import sys
 from dataclasses import fields
-from typing import NamedTuple
 from xml.etree.ElementTree import Element, SubElement
 
 import numpy as np
@@ -53,19 +52,6 @@ INSTANTIATED, INITIALIZING, STEPPING = "instantiated", "initializing", "stepping
 # functions is then freed at the second instantiation and the process crashes; each instance holds
 # one reference to its script's namespace here to make up for it.
 _MODULE_DICT_REFERENCES: list[dict] = []
-
-
-class FmuState(NamedTuple):
-    """What `getFMUstate` saves (pickled when serialised)."""
-
-    phase: str
-    reals: np.ndarray
-    others: tuple[dict, dict]  # Integer and String values by value reference
-    outputs_stale: bool
-    error: str | None
-    parameters: object  # what the model was built from (None: not built)
-    model: object  # the model's get_state() (None: not built)
-    extra: tuple  # the subclass's own (`_extra_state`)
 
 
 class UnitReal(Real):
@@ -361,13 +347,15 @@ class SlaveBase(Fmi2Slave):
         pass
 
     def _get_fmu_state(self):
-        """Two array copies; the Integer and String dicts change only before stepping and are
-        shared by the snapshots taken between changes (restoring never mutates them)."""
+        """(phase, Reals, (Integers, Strings), outputs stale?, error, parameters the model was built
+        from or None, model state or None, `_extra_state()`): a plain tuple, the cheapest to make.
+        Two array copies; the Integer and String dicts change only before stepping and are shared
+        by the snapshots taken between changes (restoring never mutates them)."""
         try:
             if self._others is None:
                 self._others = (dict(self._ints), dict(self._strings))
             model = None if self._model is None else self._model.get_state()
-            return FmuState(
+            return (
                 self._phase,
                 self._reals.copy(),
                 self._others,
@@ -383,14 +371,15 @@ class SlaveBase(Fmi2Slave):
 
     def _set_fmu_state(self, state):
         try:
-            np.copyto(self._reals, state.reals)
-            if state.others is not self._others:
-                self._ints.update(state.others[0])
-                self._strings.update(state.others[1])
-                self._others = state.others
-            self._phase, self._outputs_stale, self._error = state.phase, state.outputs_stale, state.error
-            self._restore_extra(state.extra)
-            parameters = state.parameters
+            phase, reals, others, stale, error, parameters, model, extra = state
+            np.copyto(self._reals, reals)
+            if others is not self._others:
+                self._ints.update(others[0])
+                self._strings.update(others[1])
+                self._others = others
+            self._phase, self._outputs_stale, self._error = phase, stale, error
+            if extra:
+                self._restore_extra(extra)
             if parameters is None:
                 self._model, self._model_parameters = None, None
                 return
@@ -398,7 +387,7 @@ class SlaveBase(Fmi2Slave):
                 # a state of an instance with other parameters (e.g. deserialised into a fresh one)
                 self._model, self._model_parameters = None, None
                 self._rebuild(parameters)
-            self._model.set_state(state.model)
+            self._model.set_state(model)
         except Exception as err:
             self._fail(f"setFMUstate failed: {err!r}")
 

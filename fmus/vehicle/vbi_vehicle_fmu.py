@@ -43,7 +43,7 @@ class VehicleSlave(SlaveBase):
     `body_outputs` ((name, size or None, unit, description) of its further outputs), and
     implements `_build_model(parameters)` -> (model, axle offsets) and `_publish_body()`.
     The model has `place(w, wdot)`, `step(h, w, wdot)`, `get_state()`, `set_state(state)` and the
-    arrays `contact_force`, `wheel_z`, `in_contact`, `static_load` of its axles.
+    arrays `contact_force`, `wheel_z`, `in_contact` (bool), `static_load` of its axles.
     """
 
     parameters_class: type = VehicleFmuParameters
@@ -59,6 +59,7 @@ class VehicleSlave(SlaveBase):
         self._offsets = np.zeros(0)
         self._travel = None
         self._outputs: tuple = ()
+        self._road: tuple = ()  # the views road_w, road_wdot of the axles in use
 
     def _register_interface(self) -> None:
         for name, unit, text in INPUTS:
@@ -85,9 +86,8 @@ class VehicleSlave(SlaveBase):
         if self._error is not None or self._model is None:
             self._log_error(self._error or "vehicle not initialised")
             return False
-        views = self._views
         try:
-            self._model.step(step_size, views["road_w"], views["road_wdot"])
+            self._model.step(step_size, *self._road)
             self._time = current_time + step_size
             self._publish()
             return True
@@ -121,6 +121,7 @@ class VehicleSlave(SlaveBase):
         }
         names = ("contact_force", "wheel_z", "wheel_x", "in_contact", "contact_z", "road_w")
         self._outputs = tuple(self._views[name] for name in names)
+        self._road = (self._views["road_w"], self._views["road_wdot"])
 
     def _rebuild(self, parameters) -> None:
         self._ensure_model()  # from the restored Reals, Integers, Strings and start time
@@ -143,15 +144,18 @@ class VehicleSlave(SlaveBase):
         self._publish()
 
     def _publish(self) -> None:
-        """Copy the model's outputs into the Real vector."""
+        """Copy the model's outputs into their views of the Real vector (no temporary arrays)."""
         model, (force, wheel_z, wheel_x, in_contact, contact_z, road_w) = self._model, self._outputs
-        force[:] = model.contact_force
+        copyto = np.copyto
+        copyto(force, model.contact_force)
         z = model.wheel_z
-        wheel_z[:] = z
+        copyto(wheel_z, z)
         touch = model.in_contact
-        in_contact[:] = touch
-        contact_z[:] = np.where(touch, z, road_w)
-        np.add(self._offsets, self._travel(self._time), out=wheel_x)
+        copyto(in_contact, touch)
+        copyto(contact_z, road_w)  # the road under an airborne wheel,
+        copyto(contact_z, z, where=touch)  # the wheel in contact
+        copyto(wheel_x, self._offsets)
+        wheel_x += self._travel(self._time)
         self._publish_body()
 
     def _publish_body(self) -> None:
@@ -181,4 +185,4 @@ class VbiVehicle(VehicleSlave):
         return build_model(vehicle), vehicle.axle_offset
 
     def _publish_body(self) -> None:
-        self._body[:] = self._model.body
+        np.copyto(self._body, self._model.body)
