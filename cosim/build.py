@@ -161,20 +161,9 @@ def build_fmu(kind: str, dest: Path | None = None, force: bool = False) -> Path:
         staged = Path(tmp) / "staged"
         staged.mkdir()
         script, shared = stage_script(source, staged)
-        cmd = [
-            sys.executable,
-            "-m",
-            "pythonfmu",
-            "build",
-            "-f",
-            str(script),
-            "-d",
-            tmp,
-            "--handle-state",
-            "--serialize-state",
-            str(source.package),
-            *(str(p) for p in (*source.extra, *shared)),
-        ]
+        bundled = [str(p) for p in (source.package, *source.extra, *shared)]
+        states = ["--handle-state", "--serialize-state"]  # our own get/set FMU state, pickled
+        cmd = [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", tmp, *states, *bundled]
         env = dict(os.environ)  # the build imports the script: bundled packages must be importable
         packages = (source.package, *source.extra)
         paths = list(dict.fromkeys(str(p.parent) for p in packages)) + [env.get("PYTHONPATH", "")]

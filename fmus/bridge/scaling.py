@@ -16,14 +16,14 @@ from vbi_fmus.bridge.vbi_bridge.parameters import BridgeParameters
 SPEED, FORCE, H = 27.78, 1.0e5, 1e-3
 
 
-def per_step(function, steps: int, repeats: int = 5) -> float:
-    """Median over `repeats` of the mean seconds per call of function(k), k = 0 … steps-1."""
+def per_step(function, steps: int, repeats: int = 5, clock=time.perf_counter) -> float:
+    """Median over `repeats` of the mean seconds (of `clock`) per call of function(k), k = 0 … steps-1."""
     samples = []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = clock()
         for k in range(steps):
             function(k)
-        samples.append((time.perf_counter() - start) / steps)
+        samples.append((clock() - start) / steps)
     return float(np.median(samples))
 
 

@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from vbi_fmus.bridge.scaling import per_step as bridge_per_step
 from vbi_fmus.bridge.vbi_bridge.parameters import BridgeParameters
 from vbi_fmus.modal_bridge.vbi_modal_bridge import ModalBridgeModel, modes_from_beam, write_modes
 
@@ -23,13 +24,7 @@ SPEED, FORCE, H = 27.78, 1.0e5, 1e-3
 def per_step(function, steps: int, repeats: int = 5) -> float:
     """Median over `repeats` of the mean CPU seconds (process time: robust on a shared machine)
     per call of function(k), k = 0 … steps-1."""
-    samples = []
-    for _ in range(repeats):
-        start = time.process_time()
-        for k in range(steps):
-            function(k)
-        samples.append((time.process_time() - start) / steps)
-    return float(np.median(samples))
+    return bridge_per_step(function, steps, repeats, clock=time.process_time)
 
 
 def core_costs(n_elements: int, n_modes: int, steps: int) -> tuple[float, float]:

@@ -153,6 +153,8 @@ def articulated_train(
     )
 
 
+# CoachData and TruckData look alike only as declarations (float fields with defaults); they are
+# the data of two different vehicles, each read by its own builder, with nothing to share.
 @dataclass(frozen=True)
 class TruckData:
     """Tractor (2 axles) + semitrailer (3 axles) on a fifth wheel, like VBI-2D's 2A3 (values generic)."""

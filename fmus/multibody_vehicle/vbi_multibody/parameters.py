@@ -1,21 +1,37 @@
 """The multibody vehicle FMU's parameters (names, defaults, units: docs/interface.md) and the model
-and travel they give."""
+and travel they give. The road-rate and contact options are the vehicle FMU's own (the same
+names, defaults, descriptions and choices, taken from it, as this package shares its contact core).
+
+`_par` is the two-line field helper each physics package declares for itself: a module shared by
+all four would have to be bundled under a hashed name and imported by a rewritten name inside
+packages that must stay importable as plain numpy packages, for two lines.
+"""
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 from .description import VehicleDescription
 from .model import build_model
 from .motion import SpeedProfile
 
-RATE_SOURCES = ("backward", "newmark", "input")
-CONTACTS = ("unilateral", "bilateral")
+if __package__.startswith("vbi_fmus."):  # the source tree; in the FMU both packages are top level
+    from vbi_fmus.vehicle.vbi_vehicle import parameters as _vehicle
+else:
+    from vbi_vehicle import parameters as _vehicle  # type: ignore[no-redef]
+
+RATE_SOURCES, CONTACTS = _vehicle.RATE_SOURCES, _vehicle.CONTACTS
+_VEHICLE_FIELDS = {f.name: f for f in fields(_vehicle.VehicleFmuParameters)}
 
 
 def _par(default, unit: str = "", description: str = ""):
     return field(default=default, metadata={"unit": unit, "description": description})
+
+
+def _vehicle_field(name: str):
+    """The vehicle FMU's declaration of the parameter `name` (default, unit, description)."""
+    return field(default=_VEHICLE_FIELDS[name].default, metadata=_VEHICLE_FIELDS[name].metadata)
 
 
 @dataclass(frozen=True)
@@ -27,8 +43,8 @@ class MultibodyFmuParameters:
     speed: float = _par(20.0, "m/s", "speed at the start time")
     acceleration: float = _par(0.0, "m/s2", "constant acceleration (used without speed_profile)")
     speed_profile: str = _par("", "", "JSON [[t, a], ...]: acceleration a from t (after the start) on")
-    road_rate_source: str = _par("backward", "", '"backward", "newmark" or "input"')
-    contact: str = _par("unilateral", "", '"unilateral" (lift-off) or "bilateral"')
+    road_rate_source: str = _vehicle_field("road_rate_source")
+    contact: str = _vehicle_field("contact")
 
     def vehicle(self) -> VehicleDescription:
         if not self.description:

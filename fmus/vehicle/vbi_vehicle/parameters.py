@@ -24,6 +24,18 @@ AXLE_FIELDS = (
 )
 
 
+# the scalar fields VehicleFmuParameters passes on to VehicleParameters as they are
+VEHICLE_FIELDS = (
+    "model",
+    "road_rate_source",
+    "contact",
+    "contact_law",
+    "body_mass",
+    "body_pitch_inertia",
+    "gravity",
+)
+
+
 def _floats(values, name: str) -> tuple[float, ...]:
     out = tuple(float(v) for v in values)
     if not all(math.isfinite(v) for v in out):
@@ -173,13 +185,7 @@ class VehicleFmuParameters:
         if not 1 <= n <= MAX_AXLES:
             raise ValueError(f"n_axles must be 1..{MAX_AXLES}, got {n}")
         return VehicleParameters(
-            model=self.model,
-            road_rate_source=self.road_rate_source,
-            contact=self.contact,
-            contact_law=self.contact_law,
-            body_mass=self.body_mass,
-            body_pitch_inertia=self.body_pitch_inertia,
-            gravity=self.gravity,
+            **{name: getattr(self, name) for name in VEHICLE_FIELDS},
             **{name: getattr(self, name)[:n] for name in AXLE_FIELDS},
         )
 
