@@ -4,7 +4,8 @@ pythonfmu runs every FMU in the host's one interpreter with one `sys.modules`. T
 bundled slave base differs must each run their own base, whichever is loaded first (with one fixed
 module name the second silently ran the first one's); and every FMU runs from its .fmu alone, with
 the source tree (`vbi_fmus`, `cosim`) not importable. Each case runs in a fresh interpreter: the
-test process has loaded other FMUs' modules already.
+test process has loaded other FMUs' modules already. The scripts free their instances and, as
+cosim does, defuse pythonfmu's exit-time use-after-free (cosim/pythonfmu_exit.py).
 """
 
 from __future__ import annotations
@@ -21,25 +22,34 @@ from vbi_fmus.bridge.vbi_bridge.parameters import BridgeParameters
 from vbi_fmus.modal_bridge.vbi_modal_bridge import modes_from_beam, write_modes
 from vbi_fmus.multibody_vehicle.vbi_multibody.library import paper_vehicle
 
-from cosim import build
+from cosim import build, pythonfmu_exit
 
 MARK = "[patched base] "
+# pythonfmu's exit-time use-after-free ("corrupted double-linked list", docs: cosim/pythonfmu_exit.py)
+# is defused in the scripts below as in cosim, by that module, loaded from its file (stdlib only)
+EXIT_GUARD = pythonfmu_exit.__file__
 
 # loads FMUs in the given order into this one process, in initialisation mode sets one output of
 # each (which every base refuses with a logged error) and prints each FMU's messages
 LOAD_BOTH = """
-import json, sys
+import importlib.util, json, sys
 from ctypes import byref
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
 from fmpy.logging import addLoggerProxy
 
+guard, pairs = json.loads(sys.argv[1])
+spec = importlib.util.spec_from_file_location("pythonfmu_exit", guard)
+guard = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(guard)
 keep, messages = [], {}
-for path, output in json.loads(sys.argv[1]):
+for path, output in pairs:
     md = read_model_description(path)
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path),
+    folder = extract(path)
+    guard.watch(folder)
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder,
                     modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
     log = messages.setdefault(path, [])
     callbacks = fmi2CallbackFunctions()
@@ -88,7 +98,7 @@ def test_fmus_with_different_bases_each_run_their_own_in_one_process(patched_bri
     pairs = [(str(vehicle), "contact_force[0]"), (str(patched_bridge), "contact_w[0]")]
     if patched_first:
         pairs.reverse()
-    proc = run_python(LOAD_BOTH, json.dumps(pairs))
+    proc = run_python(LOAD_BOTH, json.dumps([EXIT_GUARD, pairs]))
     assert proc.returncode == 0, proc.stderr[-3000:]
     found = json.loads(proc.stdout)
     bridge_log, vehicle_log = found["messages"][str(patched_bridge)], found["messages"][str(vehicle)]
@@ -113,16 +123,20 @@ def test_the_same_base_is_one_module_under_one_hashed_name():
 # runs one FMU from its .fmu with the source tree and the master hidden: initialise, step, roll
 # back and step again, a serialised state in a second instance; prints the outputs of each run
 RUN_ALONE = """
-import json, sys
+import importlib.util, json, sys
 sys.modules["vbi_fmus"] = None  # `import vbi_fmus...` now raises ImportError
 sys.modules["cosim"] = None
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-path, settings, inputs, values, outputs = json.loads(sys.argv[1])
+guard, path, settings, inputs, values, outputs = json.loads(sys.argv[1])
+spec = importlib.util.spec_from_file_location("pythonfmu_exit", guard)
+guard = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(guard)
 md = read_model_description(path)
 var = {v.name: v for v in md.modelVariables}
 folder = extract(path)
+guard.watch(folder)
 
 def start():
     fmu = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
@@ -157,7 +171,7 @@ restored = steps(other, 5, 5)
 for instance in (fmu, other):
     instance.terminate()
     instance.freeInstance()
-loaded = [n for n in sys.modules if n.startswith(("vbi_", "pythonfmu"))]
+loaded = [n for n, m in sys.modules.items() if m is not None and n.startswith(("vbi_", "cosim"))]
 print(json.dumps({"first": first, "again": again, "restored": restored, "loaded": loaded}))
 """
 
@@ -192,10 +206,12 @@ def settings(tmp_path_factory) -> dict:
 def test_each_fmu_runs_from_its_fmu_alone(kind, settings):
     parameters, (inputs, values, outputs) = settings[kind]
     path = str(build.build_fmu(kind))
-    proc = run_python(RUN_ALONE, json.dumps([path, parameters, inputs, values, outputs]))
+    proc = run_python(RUN_ALONE, json.dumps([EXIT_GUARD, path, parameters, inputs, values, outputs]))
     assert proc.returncode == 0, proc.stderr[-3000:]
     found = json.loads(proc.stdout)
     assert found["first"] == found["again"] == found["restored"]
     assert all(math.isfinite(row[0]) and row[0] != 0.0 for row in found["first"])  # the model moves
     assert any(name.startswith("vbi_slave_base_") for name in found["loaded"])
-    assert not any(name in ("vbi_slave_base", "vbi_fmus") for name in found["loaded"])
+    assert not any(
+        name == "vbi_slave_base" or name.startswith(("vbi_fmus", "cosim")) for name in found["loaded"]
+    )
