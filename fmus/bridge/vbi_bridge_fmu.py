@@ -148,9 +148,9 @@ class VbiBridge(SlaveBase):
         self._publish()
 
     def _lay_out(self) -> None:
-        """Views of the model's inputs in the Real vector, and the value references of its outputs
-        for the contacts and spans in use shaped like the model's arrays, so that each moves in one
-        indexing operation."""
+        """Views of the model's inputs in the Real vector (the model reads them during the call and
+        copies what it keeps), and the value references of its outputs for the contacts and spans
+        in use shaped like the model's arrays, so that each moves in one indexing operation."""
         parameters, slices = self._model_parameters, self._slices
         n, spans = parameters.n_contacts, np.arange(self._model.midspan.shape[1])
         reals = self._reals
