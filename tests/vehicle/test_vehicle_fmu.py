@@ -101,6 +101,8 @@ def road(i, n=3):
 
 
 def core_params(settings):
+    """The core's parameters of `settings`. The per-axle names are listed here, not taken from
+    vbi_vehicle's AXLE_FIELDS (duplicates pairs the two): the test maps them on its own."""
     n = settings["n_axles"]
     return VehicleParameters(
         body_mass=settings["body_mass"],
