@@ -101,12 +101,13 @@ class BridgeModel:
         self._probe_dofs: np.ndarray = np.zeros((0, 8), dtype=np.intp)
         self._probe_weights: np.ndarray = np.zeros((0, 8))
         self._load_dofs: np.ndarray | None = None  # DOFs of the value rows, flat (None: to flatten)
+        self._cells: bytes | None = None  # bytes of the contact cells the DOF lists are for
         self._sampled_x: bytes | None = None  # bytes of the positions sampled last
         self._sound_steps: set[float] = set()  # step sizes that passed the round-off self-check
         self.response: ResponseProbes | None = None  # sensors, reactions, envelope (attach_response)
         self._kernel: ModuleType | None = None  # the compiled kernels (compiled.py), chosen by initialize
         self._kernel_chosen = False
-        self._kernel_arrays: dict[float, tuple[np.ndarray, ...]] = {}  # band matrices per step size
+        self._kernel_arrays: dict[float, tuple[np.ndarray, np.ndarray]] = {}  # band matrices per step size
 
     def attach_response(self, sensor_x=(), reactions: bool = False, envelope_x=()) -> ResponseProbes | None:
         """Also evaluate sensors at `sensor_x`, the support reactions and the envelope at
