@@ -204,7 +204,7 @@ class InputTiming(Protocol):
 Index = slice | np.ndarray
 
 
-def as_index(positions: np.ndarray) -> Index:
+def as_index(positions: np.ndarray | list[int]) -> Index:
     """`positions` as a slice when they step evenly (a view, copied without numpy's fancy indexing)."""
     positions = np.asarray(positions, dtype=np.intp)
     if positions.size == 0:
@@ -422,11 +422,11 @@ class Sweep:
         those of the stage's fields (`_Stage`); only the Python around them is less.
         """
         whole_x = slice(0, self.g.size)
-        plan = []
+        plan: list[tuple] = []
         for e in self._stages:
             x_copy = None
             if e.send is not None and e.from_x:
-                x_idx = e.x_idx
+                x_idx: Index | None = e.x_idx
                 # x[whole slice] is x itself: give the array, not a view of it
                 if isinstance(x_idx, slice) and x_idx == whole_x:
                     x_idx = None

@@ -26,7 +26,7 @@ class Acceleration(ABC):
     def setup(self, quantities: Sequence[str]) -> None:
         """Called once before the first step with the quantity of every iterated entry."""
         self.scaling = QuantityScaling(quantities)
-        self._observe = self.scaling.observe  # type: ignore[method-assign]  # one call less per iteration
+        self._observe = self.scaling.observe  # type: ignore[method-assign,assignment]  # one call less per iteration
 
     @abstractmethod
     def next_iterate(self, x: np.ndarray, residual: np.ndarray) -> np.ndarray:

@@ -109,7 +109,7 @@ class IQNILS(Acceleration):
         self._observe(x)
         x_tilde = x + residual  # a new array, never handed out: kept without a copy
         columns = self._columns
-        if self._last_r is not None:
+        if self._last_r is not None and self._last_xt is not None:  # set together
             columns.insert(residual, self._last_r, x_tilde, self._last_xt)
         self._last_r, self._last_xt = residual.copy(), x_tilde
         n = len(columns)
