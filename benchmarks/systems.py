@@ -101,6 +101,20 @@ CAR = {
 TRAIN_SPANS = 5
 
 
+def train_bridge(span: float, n_spans: int, n_elements: int) -> dict:
+    """The trains' continuous bridge: `n_spans` equal spans, EI = 5e10 N m², m = 1.2e4 kg/m, at rest."""
+    return {
+        "fmu": "builtin:bridge",
+        "parameters": {
+            "span_length": [span] * n_spans,
+            "EI": [5.0e10] * n_spans,
+            "mass_per_length": [1.2e4] * n_spans,
+            "n_elements": n_elements,
+            "initial_state": "rest",
+        },
+    }
+
+
 def train(
     n_cars: int,
     axles: list[float] | None = None,
@@ -133,16 +147,7 @@ def train(
     return {
         "title": f"train of {n_cars} cars",
         "simulation": {"dt": dt, "end_time": dt * steps},
-        "bridge": {
-            "fmu": "builtin:bridge",
-            "parameters": {
-                "span_length": [span] * TRAIN_SPANS,
-                "EI": [5.0e10] * TRAIN_SPANS,
-                "mass_per_length": [1.2e4] * TRAIN_SPANS,
-                "n_elements": n_elements,
-                "initial_state": "rest",
-            },
-        },
+        "bridge": train_bridge(span, TRAIN_SPANS, n_elements),
         "track": {"approach_length": 10.0, "exit_length": 10.0},
         "vehicle": vehicles,
         "output": {"plots": False},

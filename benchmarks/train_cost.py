@@ -19,6 +19,7 @@ import json
 import statistics
 
 from measure import CoupledSystem
+from systems import train_bridge
 
 SPANS = 3
 COACH_LENGTH = 25.0  # the library coach's coupled length
@@ -38,16 +39,7 @@ def coach_train(n_coaches: int, steps: int, dt: float = 1e-3, speed: float = 20.
     return {
         "title": f"{n_coaches} coach(es) on a {SPANS}-span bridge",
         "simulation": {"dt": dt, "end_time": dt * steps},
-        "bridge": {
-            "fmu": "builtin:bridge",
-            "parameters": {
-                "span_length": [span] * SPANS,
-                "EI": [5.0e10] * SPANS,
-                "mass_per_length": [1.2e4] * SPANS,
-                "n_elements": 60,
-                "initial_state": "rest",
-            },
-        },
+        "bridge": train_bridge(span, SPANS, n_elements=60),
         "track": {"approach_length": 10.0, "exit_length": 10.0},
         "vehicle": [
             {
