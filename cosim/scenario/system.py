@@ -287,14 +287,19 @@ def check_bridge_mesh(p: Any, dt: float, where: str) -> None:
     (the bridge core's self-check, `vbi_bridge.conditioning`, on the FMU's own beam given its
     `BridgeParameters` `p`; the FMU repeats it at its first step)."""
     from vbi_fmus.bridge.vbi_bridge import BridgeModel
+    from vbi_fmus.bridge.vbi_bridge.beam import MatrixOverflowError
     from vbi_fmus.bridge.vbi_bridge.conditioning import MeshRoundoffError, check_model
 
     try:
-        model = BridgeModel(p.beam(), None, p.damping_ratio, p.damping_mode)
-    except (OSError, ValueError):
-        return  # a bad mesh file or damping is the FMU's to report, with its own message
-    try:
+        try:
+            model = BridgeModel(p.beam(), None, p.damping_ratio, p.damping_mode)
+        except MatrixOverflowError:
+            raise
+        except (OSError, ValueError):
+            return  # a bad mesh file or damping is the FMU's to report, with its own message
         check_model(model, dt)
+    except MatrixOverflowError as exc:
+        raise ScenarioError(f"{where} bridge.parameters.{exc.key}: {exc}") from None
     except MeshRoundoffError as exc:
         key = "mesh_file" if p.mesh_file else "n_elements"
         raise ScenarioError(f"{where} bridge.parameters.{key}: {exc}") from None

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import math
+import warnings
 from pathlib import Path
 
 import pytest
@@ -73,6 +74,12 @@ CASES = {
     ),
     "EI inf": (lambda d: d["bridge"]["parameters"].update(EI=[math.inf]), "bridge.parameters.EI[0]"),
     "EI -inf": (lambda d: d["bridge"]["parameters"].update(EI=-math.inf), "bridge.parameters.EI"),
+    # finite, but the element matrices (EI / l^3) or K + 4/h^2 M overflow float64
+    "EI 1e308": (lambda d: d["bridge"]["parameters"].update(EI=1e308), "bridge.parameters.EI"),
+    "mass 1e308": (
+        lambda d: d["bridge"]["parameters"].update(mass_per_length=1e308),
+        "bridge.parameters.mass_per_length",
+    ),
     "span 1e308": (lambda d: d["bridge"]["parameters"].update(span_length=[1e308]), "simulation.dt"),
     "n_elements 1e12": (
         lambda d: d["bridge"]["parameters"].update(n_elements=10**12),
@@ -93,10 +100,13 @@ CASES = {
 def test_unrunnable_numbers_exit_2_naming_file_and_key(tmp_path, name):
     edit, key = CASES[name]
     path = write(tmp_path, variant(edit))
-    kind, text = check(path)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        kind, text = check(path)
     assert kind == "error", text
     assert str(path) in text and key in text, text
     assert "Traceback" not in text and len(text) < 2500
+    assert [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)] == []
 
 
 def test_the_step_limit_names_the_number_of_steps(tmp_path):

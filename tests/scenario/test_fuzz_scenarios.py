@@ -17,6 +17,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import pytest
 import tomllib
 from fuzz_scenarios import (
     KNOWN_KEYS,
@@ -129,6 +130,7 @@ def test_any_document_validates_or_gives_one_message(doc):
         assert text.startswith("error: ") and str(path) in text and len(text) < 2500, text
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")  # a numpy warning on screen is not one clear message
 def test_seeded_mutations_of_every_bundled_scenario_give_no_traceback(tmp_path):
     failures = []
     for base, path, what in documents(seed=13, n=120, workdir=tmp_path):

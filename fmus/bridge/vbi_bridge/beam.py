@@ -40,6 +40,14 @@ def _length_powers(l: np.ndarray) -> np.ndarray:
     return l ** (rotation[:, None] + rotation[None, :])
 
 
+class MatrixOverflowError(ValueError):
+    """A beam matrix (or K + 4/h² M) overflows float64: the section is beyond any physical one."""
+
+    def __init__(self, message: str, key: str):
+        super().__init__(message)
+        self.key = key  # the parameter whose term overflows: "EI" or "mass_per_length"
+
+
 @dataclass(frozen=True)
 class BandedMatrix:
     """A symmetric matrix in LAPACK upper band storage: ab[BANDWIDTH + i - j, j] = A[i, j]."""
@@ -78,7 +86,16 @@ class Beam:
         first = 2 * np.arange(mesh.n_elements)
         self.element_dofs = first[:, None] + np.arange(4)[None, :]  # (n_el, 4) full DOFs
         lengths = mesh.element_lengths
-        self._triplets_K = self._triplets(element_stiffness(lengths, self.EI))
+        with np.errstate(over="ignore", invalid="ignore"):
+            stiffness, mass = element_stiffness(lengths, self.EI), element_mass(lengths, self.mass_per_length)
+        if not (np.isfinite(stiffness).all() and np.isfinite(mass).all()):
+            raise MatrixOverflowError(
+                f"the element matrices overflow float64 (EI up to {self.EI.max():g} N m^2, "
+                f"mass_per_length up to {self.mass_per_length.max():g} kg/m, elements down to "
+                f"{lengths.min():g} m): beyond any physical section",
+                "EI" if not np.isfinite(stiffness).all() else "mass_per_length",
+            )
+        self._triplets_K = self._triplets(stiffness)
         spring_dofs, spring_values = mesh.springs
         if len(spring_dofs):  # elastic supports: diagonal entries after the element ones
             free_spring = self.dof_index[spring_dofs]
@@ -86,7 +103,7 @@ class Beam:
                 np.concatenate((t, extra))
                 for t, extra in zip(self._triplets_K, (free_spring, free_spring, spring_values))
             )
-        self._triplets_M = self._triplets(element_mass(lengths, self.mass_per_length))
+        self._triplets_M = self._triplets(mass)
 
     @property
     def n_free(self) -> int:

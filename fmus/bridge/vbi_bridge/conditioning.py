@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .beam import MatrixOverflowError
+
 # Largest accepted drift, relative to the static mid-span deflection: an order below the 1 %
 # that makes a result wrong, and the drift over-estimates the crossing's error.
 ROUNDOFF_TOLERANCE = 1e-3
@@ -75,6 +77,7 @@ def roundoff_drift(integrator, probe, midspans: np.ndarray, n_free: int, h: floa
 def check_model(model, h: float) -> RoundoffCheck:
     """Self-check a `BridgeModel` at step size h; raise `MeshRoundoffError` if it is unsound."""
     beam = model.beam
+    check_effective_matrix(model.integrator, beam, h)
     try:
         result = roundoff_drift(model.integrator, model.probe, beam.mesh.midspans, beam.n_free, h)
     except np.linalg.LinAlgError:  # round-off made the effective matrix indefinite
@@ -83,6 +86,22 @@ def check_model(model, h: float) -> RoundoffCheck:
     if not result.sound:
         raise MeshRoundoffError(describe(result, safe_elements(beam, h, model.rayleigh, result.drift)))
     return result
+
+
+def check_effective_matrix(integrator, beam, h: float) -> None:
+    """Raise `MatrixOverflowError` if K + 4/h² M is not finite in float64 (no mesh can help then)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        inertia = (4.0 / (h * h)) * integrator.mass.ab
+        effective = integrator.stiffness.ab + inertia
+    if np.isfinite(effective).all():
+        return
+    key = "EI" if np.isfinite(inertia).all() else "mass_per_length"
+    raise MatrixOverflowError(
+        f"the Newmark effective matrix K + 4/h^2 M overflows float64 at dt = {h:g} s (EI up to "
+        f"{beam.EI.max():g} N m^2, mass_per_length up to {beam.mass_per_length.max():g} kg/m): "
+        f"beyond any physical section",
+        key,
+    )
 
 
 def describe(result: RoundoffCheck, safe: int | None) -> str:

@@ -74,7 +74,9 @@ class PathMotion:
             return math.inf
         v, a = self.speed, self.acceleration
         if a == 0.0:
-            tau = distance / v
+            tau = float(distance) / float(
+                v
+            )  # a creeping speed (5e-324) gives inf, as Python floats do, silently
         else:
             # root of a/2 tau^2 + v tau - d = 0 on the forward branch, written to avoid cancellation
             tau = 2.0 * distance / (v + math.sqrt(max(v * v + 2.0 * a * distance, 0.0)))
