@@ -20,6 +20,12 @@ from cosim.errors import ConfigurationError
 SMALL = 16  # up to this many entries a norm is taken over Python floats (about 1 µs instead of 3)
 
 
+def max_or_nan(values: list[float]) -> float:
+    """max(values) as numpy takes it: NaN if any value is NaN (values are >= 0, so their sum is NaN then)."""
+    total = sum(values)
+    return max(values) if total == total else math.nan
+
+
 @dataclass(frozen=True)
 class Tolerance:
     """Absolute and relative tolerance of one quantity: |r| <= atol + rtol |value|."""
@@ -63,8 +69,7 @@ class ResidualNorm:
                     abs(r) / (a + b * abs(v))
                     for r, v, a, b in zip(residual.tolist(), value.tolist(), self._atol_list, self._rtol_list)
                 ]
-            total = sum(scaled)  # NaN if any entry is NaN (all are >= 0): max() alone could skip it
-            return max(scaled) if total == total else math.nan
+            return max_or_nan(scaled)
         if self._absolute:
             return float((np.abs(residual) / self.atol).max())
         bound = self.atol + self.rtol * np.abs(value)

@@ -22,7 +22,7 @@ from typing import ClassVar
 import numpy as np
 
 from cosim.acceleration import make_acceleration
-from cosim.convergence import SMALL, CompatibilityNorm, ResidualNorm
+from cosim.convergence import SMALL, CompatibilityNorm, ResidualNorm, max_or_nan
 from cosim.coupling import CouplingGraph, Sweep
 from cosim.coupling_options import CouplingOptions
 from cosim.errors import ConvergenceError, FmuError, NonFiniteOutputError
@@ -51,9 +51,7 @@ class CompatibilityPairs:
         if self._small:  # CompatibilityNorm.norm over Python floats: the same max |a − b|
             sweep = self._sweep  # the sweep listed its outputs already when they are few
             values = sweep.read_list if (read is sweep.read and sweep._small_read) else read.tolist()
-            gaps = [abs(values[i] - values[j]) for i, j in self._pairs]
-            total = sum(gaps)  # NaN if any gap is NaN (all are >= 0): max() alone could skip it
-            return max(gaps) if total == total else math.nan
+            return max_or_nan([abs(values[i] - values[j]) for i, j in self._pairs])
         return self.norm.norm(read[self.first], read[self.second])
 
 
@@ -200,11 +198,7 @@ class CouplingScheme(ABC):
             inst.save_state()
         run, read = self.sweep.run, self.read
         norm, measure = self.residual_norm, self.compatibility.measure
-        next_iterate = self.acceleration.next_iterate
-        pair_norm = self.compatibility.norm
-        # CompatibilityNorm.satisfied inlined: NaN (no pairs) or <= tolerance is `not compat > tolerance`
-        satisfied = None if type(pair_norm) is CompatibilityNorm else pair_norm.satisfied
-        tolerance = pair_norm.tolerance
+        satisfied, next_iterate = self.compatibility.norm.satisfied, self.acceleration.next_iterate
         least, most = self.min_iterations, self.max_iterations
         iterations = 0
         while True:  # _measure inlined: this loop is the master's own work per iteration
@@ -216,7 +210,7 @@ class CouplingScheme(ABC):
             r = g - x
             residual = norm(r, g)
             compat = measure(read)
-            ok = residual <= 1.0 and (not compat > tolerance if satisfied is None else satisfied(compat))
+            ok = residual <= 1.0 and satisfied(compat)
             if (ok and iterations >= least) or iterations >= most:
                 break
             x = next_iterate(x, r)
