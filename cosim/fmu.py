@@ -141,7 +141,7 @@ class FmuInstance:
         self.fmi_version = adapter.version
         self.adapter = adapter
         self.stats = CallStats()
-        self._step_count = self.stats.counter("do_step")  # updated inline on the hot paths
+        self._step_count = self.stats.counter("do_step")  # the hot paths tally on their counters
         self._get_state_count = self.stats.counter("get_state")
         self._set_state_count = self.stats.counter("set_state")
         self.log = log  # the FMU's recent log lines (filled by its logger callback)
@@ -269,11 +269,7 @@ class FmuInstance:
         """doStep(t, h); `rollback` = the master may restore an earlier state afterwards."""
         start = perf_counter()
         status = self._raw_do_step(self._component, t, h, 0 if rollback else 1)
-        seconds = perf_counter() - start
-        count = self._step_count
-        count.calls += 1
-        count.seconds += seconds
-        self.stats.total_seconds += seconds
+        self.stats.tally(self._step_count, perf_counter() - start)
         if status > 1:
             self._step_failed(status, t, h)
 
@@ -302,7 +298,7 @@ class FmuInstance:
         ref = ctypes.byref(state)
         start = perf_counter()
         status = self._raw_get_state(self._component, ref)
-        self._tally(self._get_state_count, perf_counter() - start)
+        self.stats.tally(self._get_state_count, perf_counter() - start)
         if status > 1:
             self._check(status, "getFMUstate")
         self._state = state
@@ -311,15 +307,9 @@ class FmuInstance:
         """Restore the snapshot of the last save_state (it stays valid for further restores)."""
         start = perf_counter()
         status = self._raw_set_state(self._component, self._state)
-        self._tally(self._set_state_count, perf_counter() - start)
+        self.stats.tally(self._set_state_count, perf_counter() - start)
         if status > 1:
             self._check(status, "setFMUstate")
-
-    def _tally(self, count: CallCounter, seconds: float) -> None:
-        """Count one call of `seconds` (doStep and the variable groups do this inline: most frequent)."""
-        count.calls += 1
-        count.seconds += seconds
-        self.stats.total_seconds += seconds
 
     def _free_state(self) -> None:
         ref = ctypes.byref(self._state)
@@ -490,10 +480,7 @@ class VariableGroup:
     def _transfer(self, count: CallCounter, function) -> None:
         start = perf_counter()
         status = function(*self._args)
-        seconds = perf_counter() - start
-        count.calls += 1
-        count.seconds += seconds
-        self._stats.total_seconds += seconds
+        self._stats.tally(count, perf_counter() - start)
         if status > 1:
             kind = "get" if count is self._get_count else "set"
             self.instance._fail(status, f"{kind} of {', '.join(self.names)}")

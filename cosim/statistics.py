@@ -23,7 +23,7 @@ class CallStats:
 
     Every call is counted and timed (perf_counter around the raw call: the seconds include the
     ctypes call itself, not the Python that prepares it). `counter(kind)` is the running
-    `CallCounter` of a kind, which the FMU wrapper updates inline together with `total_seconds`.
+    `CallCounter` of a kind, which the FMU wrapper keeps to `tally` its calls without a look-up.
     """
 
     __slots__ = ("_counters", "total_seconds")
@@ -36,7 +36,10 @@ class CallStats:
         return self._counters[kind]
 
     def add(self, kind: str, seconds: float) -> None:
-        counter = self._counters[kind]
+        self.tally(self._counters[kind], seconds)
+
+    def tally(self, counter: CallCounter, seconds: float) -> None:
+        """Count one call of `seconds` on a counter of these statistics (the hot paths hold theirs)."""
         counter.calls += 1
         counter.seconds += seconds
         self.total_seconds += seconds
