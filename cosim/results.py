@@ -198,22 +198,20 @@ class Recorder:
         self._rows_kept: GrowingTable | None = None
         self._steps_kept: GrowingTable | None = None
         self._closed = False
+        # where rows go (both take append(row)): the tables in memory, or the file stores
+        self._row_sink: RowStore | GrowingTable
+        self._step_sink: RowStore | GrowingTable
         if not self.folder:
-            self._rows_kept = GrowingTable(1 + len(self._written))
-            self._steps_kept = GrowingTable(len(STEP_FIELDS))
+            self._rows_kept = self._row_sink = GrowingTable(1 + len(self._written))
+            self._steps_kept = self._step_sink = GrowingTable(len(STEP_FIELDS))
         else:
             self.folder.mkdir(parents=True, exist_ok=True)
             (self.folder / UNITS_JSON).write_text(json.dumps(self.units, indent=1) + "\n")
             for stale in (RESULTS_CSV, STEPS_CSV):  # written again at close(), from the store
                 (self.folder / stale).unlink(missing_ok=True)
-            self._store = RowStore(self.folder / "results.f64", ["time", *self.names])
-            self._steps_store = RowStore(self.folder / "steps.f64", STEP_FIELDS)
+            self._store = self._row_sink = RowStore(self.folder / "results.f64", ["time", *self.names])
+            self._steps_store = self._step_sink = RowStore(self.folder / "steps.f64", STEP_FIELDS)
             write_store_index(self.folder, {"results": self._store, "steps": self._steps_store})
-        # where rows go: the file stores, or the tables in memory (both take append(row))
-        self._row_sink: RowStore | GrowingTable = self._store if self._store is not None else self._rows_kept  # type: ignore[assignment]
-        self._step_sink: RowStore | GrowingTable = (
-            self._steps_store if self._steps_store is not None else self._steps_kept  # type: ignore[assignment]
-        )
 
     def sample(self, step: int, t: float) -> None:
         """Read every column at the end of step `step` (0 = the initial state at t0)."""
