@@ -170,7 +170,7 @@ class BridgeModel:
         np.copyto(self.force_prev, force)
         self._choose_kernel()
         self._sampled_x = None
-        self._sample(x, use_kernel=False)  # the numpy tables that `_load` below needs
+        self._sample(x)  # the numpy tables that `_load` below needs
         load = self._load(force)
         self._start(load, initial_state)
         self.outputs = self._outputs(force, np.zeros_like(x), np.zeros_like(force))
@@ -324,11 +324,12 @@ class BridgeModel:
             raise ValueError("contact positions and forces must be 1D arrays of the same length")
         return x, force
 
-    def _sample(self, x: np.ndarray, use_kernel: bool = True) -> None:
-        """Probe rows and track values at the contacts, reused while the positions do not change."""
+    def _sample(self, x: np.ndarray) -> None:
+        """Probe rows and track values at the contacts by numpy (the compiled step samples its own),
+        reused while the positions do not change."""
         key = x.tobytes()  # cheaper than comparing arrays; equal bytes are equal positions
         if key != self._sampled_x:
-            self._contact_probe_table(x, use_kernel and self._kernel is not None)
+            self._contact_probe_table(x)
             self.track.surface_into(x, self._surface_table)
             self._sampled_x = key
 
@@ -369,18 +370,12 @@ class BridgeModel:
         dofs[2], weights[2] = moment.dofs, moment.weights
         return dofs.reshape(-1, 8), weights.reshape(-1, 8)
 
-    def _contact_probe_table(self, x: np.ndarray, use_kernel: bool = False) -> None:
+    def _contact_probe_table(self, x: np.ndarray) -> None:
         """Write the contact rows (deflection and slope over u, deflection over u̇, per contact)
         before the mid-span rows, so that one gather and one product evaluate every output row
-        (with `use_kernel`, by the compiled `probe_contacts`, the same numbers in one call)."""
+        (the compiled step writes the same numbers itself, `step_kernel.sample_and_step`)."""
         if len(self._probe_dofs) != 3 * len(x) + len(self._midspan_rows[0]):
             self._size_probe_table(len(x))
-        if use_kernel:
-            assert self._kernel is not None
-            tables = self.probe._contact_cells
-            self._kernel.probe_contacts(x, *tables, _CONTACT, self._contact_weights, self._contact_dofs)
-            self._cells = self._load_dofs = None  # the numpy path's DOF lists, stale now
-            return
         cells = self.probe.contact_cells(x)
         self.probe.contact_weights(x, cells, self._contact_weights)
         key = cells.tobytes()

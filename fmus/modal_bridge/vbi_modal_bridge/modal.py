@@ -157,8 +157,8 @@ class ModalBridgeModel(fe_bridge.BridgeModel):
             self.midspan[0] -= mid @ self.residual @ rows.T @ force
         return outputs
 
-    def _sample(self, x: np.ndarray, use_kernel: bool = True) -> None:
-        super()._sample(x, use_kernel)
+    def _sample(self, x: np.ndarray) -> None:
+        super()._sample(x)
         self._contact_x = x  # for the static correction in _outputs, called next
 
     def _extra_state(self) -> list[np.ndarray | None]:
