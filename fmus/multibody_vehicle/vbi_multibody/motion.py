@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._vehicle import forward_travel_time
+
 
 @dataclass(frozen=True)
 class SpeedProfile:
@@ -85,12 +87,7 @@ class SpeedProfile:
             if k + 1 < len(self.segments) and self.distance(self.segments[k + 1][0]) < distance:
                 continue
             s_k, v_k = self.state(t_k)
-            d = distance - s_k
-            if a == 0.0:
-                tau = d / v_k
-            else:  # written to avoid cancellation
-                tau = 2.0 * d / (v_k + math.sqrt(max(v_k * v_k + 2.0 * a * d, 0.0)))
-            return t_k + tau
+            return t_k + forward_travel_time(distance - s_k, v_k, a)
         return math.inf
 
 

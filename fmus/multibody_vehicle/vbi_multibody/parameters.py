@@ -12,14 +12,10 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field, fields
 
+from ._vehicle import vehicle_parameters as _vehicle
 from .description import VehicleDescription
 from .model import build_model
 from .motion import SpeedProfile
-
-if __package__.startswith("vbi_fmus."):  # the source tree; in the FMU both packages are top level
-    from vbi_fmus.vehicle.vbi_vehicle import parameters as _vehicle
-else:
-    from vbi_vehicle import parameters as _vehicle  # type: ignore[no-redef]
 
 RATE_SOURCES, CONTACTS = _vehicle.RATE_SOURCES, _vehicle.CONTACTS
 _VEHICLE_FIELDS = {f.name: f for f in fields(_vehicle.VehicleFmuParameters)}

@@ -72,12 +72,14 @@ class PathMotion:
             return self.start_time
         if distance > self.max_distance:
             return math.inf
-        v, a = self.speed, self.acceleration
-        if a == 0.0:
-            tau = float(distance) / float(
-                v
-            )  # a creeping speed (5e-324) gives inf, as Python floats do, silently
-        else:
-            # root of a/2 tau^2 + v tau - d = 0 on the forward branch, written to avoid cancellation
-            tau = 2.0 * distance / (v + math.sqrt(max(v * v + 2.0 * a * distance, 0.0)))
-        return self.start_time + tau
+        return self.start_time + forward_travel_time(distance, self.speed, self.acceleration)
+
+
+def forward_travel_time(distance: float, speed: float, acceleration: float) -> float:
+    """tau >= 0 with speed tau + acceleration tau^2 / 2 = distance on the forward branch (before
+    any stop), written to avoid cancellation; in Python floats, so a creeping speed (5e-324) gives
+    inf silently."""
+    d, v, a = float(distance), float(speed), float(acceleration)
+    if a == 0.0:
+        return d / v
+    return 2.0 * d / (v + math.sqrt(max(v * v + 2.0 * a * d, 0.0)))
