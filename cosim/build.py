@@ -7,7 +7,9 @@ their content hash, and the imports of them are rewritten to those names (`stage
 of the same sources share one module in a host, FMUs of different sources each run their own.
 The model description is then
 completed with the `<InitialUnknowns>` element that pythonfmu leaves out and with our vendor
-annotation declaring end-of-step input timing (docs/interface.md, "Step semantics").
+annotation declaring end-of-step input timing (docs/interface.md, "Step semantics"), and the
+bundled Python modules get their bytecode (`add_bytecode`): every process unpacks an FMU into a new
+folder, so without it every run would compile the FMU's modules from source again.
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ def _fmu_sources() -> Path:
 
 FMU_SOURCES = _fmu_sources()
 # bump when the post-processing of built FMUs changes (part of the cache key)
-BUILD_REVISION = "2: InitialUnknowns, vbi-cosim InputTiming annotation"
+BUILD_REVISION = "3: InitialUnknowns, vbi-cosim InputTiming annotation, hash-checked bytecode"
 
 
 @dataclass(frozen=True)
@@ -174,6 +176,7 @@ def build_fmu(kind: str, dest: Path | None = None, force: bool = False) -> Path:
             raise BuildError(f"building the {kind} FMU failed:\n{proc.stdout}\n{proc.stderr}")
         add_initial_unknowns(built[0])
         declare_input_timing(built[0])
+        add_bytecode(built[0])
         # a private partial file in the target folder, then an atomic rename: concurrent builders
         # (sweep workers, parallel test runs) never see or overwrite a half-written FMU
         fd, partial = tempfile.mkstemp(suffix=".fmu.part", dir=folder)
@@ -181,6 +184,47 @@ def build_fmu(kind: str, dest: Path | None = None, force: bool = False) -> Path:
         shutil.copyfile(built[0], partial)
         publish(partial, target)
     return target
+
+
+def add_bytecode(fmu: Path) -> None:
+    """Add `__pycache__/<module>.<tag>.pyc` next to every module under `resources/`, hash-checked.
+
+    An FMU is unpacked into a new folder by every process, with new modification times, so the
+    usual timestamp-checked bytecode could never be reused and every run would compile the modules
+    again (~0.15 s for the bridge and vehicle). A hash-checked .pyc (PEP 552) is valid while the
+    source's hash matches, wherever and whenever the source was unpacked; an interpreter of another
+    version ignores it (the tag names the version) and compiles the source as before.
+    """
+    import py_compile
+
+    tag = sys.implementation.cache_tag
+    if tag is None:  # an interpreter without bytecode caching
+        return
+    with zipfile.ZipFile(fmu) as zin:
+        entries = {info.filename: zin.read(info.filename) for info in zin.infolist()}
+    modules = [n for n in entries if n.startswith("resources/") and n.endswith(".py")]
+    with tempfile.TemporaryDirectory(prefix="cosim-bytecode-") as tmp:
+        for name in modules:
+            source = Path(tmp) / name
+            source.parent.mkdir(parents=True, exist_ok=True)
+            source.write_bytes(entries[name])
+            folder, stem = name.rsplit("/", 1)
+            member = f"{folder}/__pycache__/{stem[:-3]}.{tag}.pyc"
+            compiled = Path(tmp) / member
+            try:
+                py_compile.compile(
+                    str(source),
+                    cfile=str(compiled),
+                    dfile=name,
+                    doraise=True,
+                    invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH,
+                )
+            except py_compile.PyCompileError as exc:
+                raise BuildError(f"{fmu.name}: {name} does not compile: {exc.msg}") from None
+            entries[member] = compiled.read_bytes()
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as zout:
+        for name, data in entries.items():
+            zout.writestr(name, data)
 
 
 def add_initial_unknowns(fmu: Path) -> None:
