@@ -16,6 +16,12 @@ REAL_TYPES = ("Real", "Float64")
 PARAMETER_CAUSALITIES = ("parameter", "structuralParameter")
 ELEMENT = re.compile(r"^(?P<base>.+)\[(?P<index>\d+)\]$")
 
+# parsed model descriptions by archive and content (`_content_key`): a run reads each FMU's several
+# times (the scenario checks, the state probe's instance, the run's instance); the bridge's is
+# ~0.3 MB of XML, ~40 ms a parse. Nobody mutates a parsed description.
+_PARSED: dict[tuple, Any] = {}
+MAX_PARSED = 64
+
 
 class ModelDescriptionView:
     """Name lookup over an FMPy model description (FMI 2 or 3), built once per FMU file."""
@@ -36,13 +42,21 @@ class ModelDescriptionView:
 
     @classmethod
     def read(cls, path: str | Path, label: str, error: Callable[[str], Exception]) -> ModelDescriptionView:
-        """Read `path`'s model description; FMPy's bare exceptions become `error` naming `label`."""
+        """Read `path`'s model description (parsed once per file version and process); FMPy's bare
+        exceptions become `error` naming `label`."""
         from fmpy import read_model_description
 
-        try:
-            md = read_model_description(str(path), validate=False)
-        except Exception as exc:  # FMPy raises bare exceptions on malformed archives
-            raise error(f"{label}: cannot read the model description of {path}: {exc}") from None
+        key = _content_key(path)
+        md = _PARSED.get(key) if key is not None else None
+        if md is None:
+            try:
+                md = read_model_description(str(path), validate=False)
+            except Exception as exc:  # FMPy raises bare exceptions on malformed archives
+                raise error(f"{label}: cannot read the model description of {path}: {exc}") from None
+            if key is not None:
+                if len(_PARSED) >= MAX_PARSED:  # bounded: a long sweep must not grow
+                    _PARSED.pop(next(iter(_PARSED)))
+                _PARSED[key] = md
         return cls(md, path)
 
     @property
@@ -111,3 +125,20 @@ class ModelDescriptionView:
         if not getattr(var, "dimensions", None):
             return [var.name]
         return [f"{var.name}[{i}]" for i in range(self.array_size(var))]
+
+
+def _content_key(path: str | Path) -> tuple | None:
+    """What identifies an FMU archive's model description: the archive (path, inode, size, mtime)
+    and its modelDescription.xml member's CRC-32 and size from the zip directory, so a file rewritten
+    in place within the clock's resolution is still told apart. None (no caching) for anything that
+    is not a readable zip archive: FMPy then says what is wrong with it."""
+    import zipfile
+
+    try:
+        resolved = Path(path).resolve()
+        info = resolved.stat()
+        with zipfile.ZipFile(resolved) as archive:
+            member = archive.getinfo("modelDescription.xml")
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None
+    return (str(resolved), info.st_ino, info.st_size, info.st_mtime_ns, member.CRC, member.file_size)
