@@ -39,8 +39,6 @@ def core_parameters(cls: type[P], values: Mapping[str, Any]) -> P:
 
 def builtin_bridge_parameters(scenario: Scenario) -> dict[str, Any]:
     """Every parameter the planner gives our FE bridge FMU, by FMU variable name."""
-    from cosim.design.evaluate import effective_damping
-
     b = scenario.bridge
     if not isinstance(b, BuiltinBridge):
         raise ValueError("the FE model is that of our builtin bridge (fmu = 'builtin:bridge')")
@@ -49,6 +47,10 @@ def builtin_bridge_parameters(scenario: Scenario) -> dict[str, Any]:
     params.update((scenario.track or Track()).fmu_parameters())
     params["n_contacts"] = sum(v.n_axles for v in scenario.vehicles)
     if scenario.design is not None and scenario.design.structural_damping is not None:
+        from cosim.design.evaluate import (
+            effective_damping,  # the design checks only: not imported by a plain run
+        )
+
         ratios, modes = effective_damping(scenario)
         params.update({f"damping_ratio[{j}]": ratios[j] for j in range(2)})
         params.update({f"damping_mode[{j}]": modes[j] for j in range(2)})
