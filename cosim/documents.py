@@ -27,10 +27,17 @@ MAX_PROBLEMS = 10  # validation problems listed in one message (then "… and N 
 
 class Strict(BaseModel):
     """Base of every document table: unknown keys rejected, no silent type coercion, no inf/nan,
-    immutable."""
+    immutable. Validators are built when first used (`defer_build`), not at import: a run validates
+    through its document's root model only, and building every table's own validator at import cost
+    ~0.1 s of each process."""
 
     model_config = ConfigDict(
-        extra="forbid", frozen=True, strict=True, populate_by_name=True, allow_inf_nan=False
+        extra="forbid",
+        frozen=True,
+        strict=True,
+        populate_by_name=True,
+        allow_inf_nan=False,
+        defer_build=True,
     )
 
 
