@@ -135,22 +135,21 @@ def run(
     error_estimate: bool | None,
 ) -> None:
     """Run SCENARIO (a TOML file, or an SSP system .ssp/.ssd) and write results, summary and plots."""
-    from cosim.run import output_folder
-    from cosim.run import run as run_scenario
+    from cosim.run import output_folder, run_document
     from cosim.scenario.loader import load_scenario
 
     _configure_logging(fmu_log)
     quiet = _quiet()
     doc = load_scenario(scenario, overrides=list(overrides))
     folder = output_folder(doc, scenario, output_dir)
-    outcome = run_scenario(
+    outcome = run_document(
+        doc,
         scenario,
         output_dir=output_dir,
         progress=not (no_progress or quiet),
         case=case,
         plots=False if no_plots else None,
         error_estimate=error_estimate or None,
-        overrides=list(overrides),
     )
     from cosim.results import Results
 

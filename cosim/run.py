@@ -43,11 +43,26 @@ def run(
     `KEY=VALUE` assignments applied before validation (`cosim run --set`).
     SIGINT/SIGTERM stop the run between steps (`cosim.errors.RunInterrupted`).
     """
-    from cosim.interruption import stop_on_signals
-    from cosim.results import SUMMARY_JSON, Comparison, write_json
     from cosim.scenario.loader import load_scenario
 
     doc = load_scenario(scenario, overrides=overrides)
+    return run_document(doc, scenario, output_dir, progress, case, plots, error_estimate)
+
+
+def run_document(
+    doc: ScenarioDocument,
+    scenario: str | Path | dict,
+    output_dir: str | Path | None = None,
+    progress: bool = False,
+    case: str | None = None,
+    plots: bool | None = None,
+    error_estimate: bool | None = None,
+) -> Results | Comparison:
+    """`run` of a document already loaded from `scenario` (the CLI has loaded it to name the
+    output folder: the file is not read and validated twice)."""
+    from cosim.interruption import stop_on_signals
+    from cosim.results import SUMMARY_JSON, Comparison, write_json
+
     folder = output_folder(doc, scenario, output_dir)
     cases = [doc.case(case)] if case else list(doc.cases)
     if folder is not None:
