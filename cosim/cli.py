@@ -135,22 +135,25 @@ def run(
     error_estimate: bool | None,
 ) -> None:
     """Run SCENARIO (a TOML file, or an SSP system .ssp/.ssd) and write results, summary and plots."""
-    from cosim.run import output_folder, run_document
-    from cosim.scenario.loader import load_scenario
+    from cosim.garbage_collection import deferred
 
     _configure_logging(fmu_log)
     quiet = _quiet()
-    doc = load_scenario(scenario, overrides=list(overrides))
-    folder = output_folder(doc, scenario, output_dir)
-    outcome = run_document(
-        doc,
-        scenario,
-        output_dir=output_dir,
-        progress=not (no_progress or quiet),
-        case=case,
-        plots=False if no_plots else None,
-        error_estimate=error_estimate or None,
-    )
+    with deferred():  # no collections during start-up (cosim/garbage_collection.py)
+        from cosim.run import output_folder, run_document
+        from cosim.scenario.loader import load_scenario
+
+        doc = load_scenario(scenario, overrides=list(overrides))
+        folder = output_folder(doc, scenario, output_dir)
+        outcome = run_document(
+            doc,
+            scenario,
+            output_dir=output_dir,
+            progress=not (no_progress or quiet),
+            case=case,
+            plots=False if no_plots else None,
+            error_estimate=error_estimate or None,
+        )
     from cosim.results import Results
 
     # isinstance, not hasattr(outcome, "series"): that would read a whole run's rows back from disk

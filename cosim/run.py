@@ -160,6 +160,7 @@ def run_case(doc: ScenarioDocument, case: ScenarioCase, folder: Path | None, bar
     The summary is written with status `running` before the first step (a killed run stays
     recognisable), and `completed`, `failed` or `interrupted` at the end.
     """
+    from cosim import garbage_collection as collection
     from cosim.contact_summary import ContactMonitor
     from cosim.errors import RunInterrupted, ScenarioError
     from cosim.interruption import stop_on_signals
@@ -215,6 +216,7 @@ def run_case(doc: ScenarioDocument, case: ScenarioCase, folder: Path | None, bar
         _check_startup(plan, instances, summary)
         recorder.sample(0, s.simulation.start_time)
         contact.sample(0, s.simulation.start_time, recorder.values)
+        collection.stepping()  # `cosim run`: the start-up heap frozen, the collector on again
         for k in range(1, s.n_steps + 1):
             stop.raise_if_requested(f" at t = {master.time:.6g} s, after {k - 1} step(s)")
             stats = master.step()
