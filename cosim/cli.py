@@ -12,7 +12,7 @@ from pathlib import Path
 
 import click
 
-from cosim.cli_options import no_progress_option, output_option, overrides_option
+from cosim.cli_options import fmi_runtime_option, no_progress_option, output_option, overrides_option
 
 EXIT_USER_ERROR = 2
 EXIT_INTERRUPTED = 130
@@ -115,6 +115,7 @@ def cosim() -> None:
 @click.option("--case", help="Run only this [[case]] of the scenario.")
 @overrides_option
 @no_progress_option
+@fmi_runtime_option
 @click.option("--no-plots", is_flag=True, help="Do not write PNG plots.")
 @click.option("--fmu-log", is_flag=True, help="Print the FMUs' own log lines as they come (stderr).")
 @click.option(
@@ -194,6 +195,7 @@ def export(scenario: Path, output: Path, case: str | None, overrides: tuple[str,
 @cosim.command()
 @click.argument("scenario", type=click.Path(dir_okay=False, path_type=Path))
 @overrides_option
+@fmi_runtime_option
 def check(scenario: Path, overrides: tuple[str, ...]) -> None:
     """Validate SCENARIO, load its FMUs and resolve every mapping, without running."""
     from cosim.master import CouplingOptions, Master

@@ -17,6 +17,25 @@ overrides_option = click.option("--set", "overrides", multiple=True, metavar="KE
 no_progress_option = click.option("--no-progress", is_flag=True, help="Do not show the progress bar.")
 
 
+def _set_fmi_runtime(ctx: click.Context, param: click.Parameter, value: str | None) -> None:
+    if value is not None:  # through the environment, so that sweep workers started here inherit it
+        import os
+
+        from cosim.fmu import RUNTIME_VARIABLE
+
+        os.environ[RUNTIME_VARIABLE] = value
+
+
+fmi_runtime_option = click.option(
+    "--fmi-runtime",
+    type=click.Choice(["auto", "binary"]),
+    expose_value=False,
+    callback=_set_fmi_runtime,
+    help="How FMUs are called: auto (default) runs pythonfmu FMUs in-process and others through "
+    "their binary; binary loads every FMU's binary with FMPy ($COSIM_FMI_RUNTIME).",
+)
+
+
 def output_option(help: str, *, file: bool = False, required: bool = False):
     """`-o/--output`: the folder to write into (parameter `output_dir`), or with `file` the one
     file to write (parameter `output`)."""

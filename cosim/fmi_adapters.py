@@ -47,6 +47,7 @@ class FmiAdapter:
 
     version = ""
     prefix = ""  # of status names: fmi2OK, fmi3Error
+    runtime = "binary"  # the FMU's own binary, loaded by FMPy (cosim.pythonfmu_runtime: in-process)
     input_derivatives = False  # fmi2SetRealInputDerivatives exists
     # the raw functions of the hot path, by the attribute that holds them
     FUNCTIONS: dict[str, str] = {}
@@ -64,6 +65,7 @@ class FmiAdapter:
         self.step_args: tuple = ()  # appended to doStep(component, t, h, noSetPrior)
 
     SLAVE: Any = None  # FMPy's slave class
+    state_ref: Callable[[Any], Any] = staticmethod(ctypes.byref)  # what get/free_state take
 
     @classmethod
     def instantiate(cls, md: Any, unzip: str, name: str, log: LogSink) -> Any:

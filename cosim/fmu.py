@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import atexit
 import ctypes
+import os
 import shutil
 import time
 import zipfile
@@ -25,6 +26,7 @@ from cosim import fmu_archive, pythonfmu_exit
 from cosim.errors import FmuError
 from cosim.fmi_adapters import FmiAdapter, LogSink, adapter_class
 from cosim.model_description import PARAMETER_CAUSALITIES, REAL_TYPES, ModelDescriptionView
+from cosim.pythonfmu_runtime import InProcessAdapter, is_pythonfmu
 from cosim.statistics import CallCounter, CallStats
 
 LOG_LINES = 20
@@ -35,6 +37,24 @@ HOLD = "hold"  # held constant over the step (FMI standard, canInterpolateInputs
 INTERPOLATE = "interpolate"  # value at t plus a first derivative (FMI 2, canInterpolateInputs=true)
 INPUT_TIMINGS = (END_OF_STEP, HOLD, INTERPOLATE)
 ANNOTATION_TOOL = "vbi-cosim"  # <VendorAnnotations><Tool name=...> (FMI 2), <Annotation type=...> (FMI 3)
+
+# FMI runtimes: how an FMU's calls are made (FmuInstance.load)
+AUTO = "auto"  # pythonfmu FMUs in-process (their binary would call the same Python methods), others by binary
+BINARY = "binary"  # every FMU through its own binary, loaded by FMPy
+RUNTIMES = (AUTO, BINARY)
+RUNTIME_VARIABLE = "COSIM_FMI_RUNTIME"  # the default for this process and the processes it starts
+
+
+def fmi_runtime() -> str:
+    """The runtime FMUs load with unless told otherwise: $COSIM_FMI_RUNTIME, else "auto"."""
+    return os.environ.get(RUNTIME_VARIABLE) or AUTO
+
+
+def check_runtime(runtime: str) -> str:
+    if runtime not in RUNTIMES:
+        raise FmuError(f"unknown FMI runtime {runtime!r} (one of {', '.join(RUNTIMES)}; ${RUNTIME_VARIABLE})")
+    return runtime
+
 
 _EXTRACTED: dict[tuple[str, int], str] = {}
 _ANNOTATED: dict[tuple[str, int], str | None] = {}
@@ -139,8 +159,9 @@ class FmuInstance:
         self.view = view
         self.model_description = view.model_description
         self.fmi_version = adapter.version
+        self.runtime = adapter.runtime  # "binary" or "in-process"
         self.adapter = adapter
-        self.stats = CallStats()
+        self.stats = CallStats(adapter.runtime)
         self._step_count = self.stats.counter("do_step")  # the hot paths tally on their counters
         self._get_state_count = self.stats.counter("get_state")
         self._set_state_count = self.stats.counter("set_state")
@@ -157,12 +178,24 @@ class FmuInstance:
         self._raw_get_state, self._raw_set_state = adapter.get_state, adapter.set_state
         self._raw_free_state = adapter.free_state
         self._new_state = adapter.new_state
+        self._state_ref = adapter.state_ref
 
     # ---------------------------------------------------------------- loading
 
     @classmethod
-    def load(cls, path: str | Path, name: str, parameters: Mapping[str, Any] | None = None) -> FmuInstance:
-        """Check the model description, instantiate the FMU and set `parameters` by name."""
+    def load(
+        cls,
+        path: str | Path,
+        name: str,
+        parameters: Mapping[str, Any] | None = None,
+        runtime: str | None = None,
+    ) -> FmuInstance:
+        """Check the model description, instantiate the FMU and set `parameters` by name.
+
+        `runtime` (default `fmi_runtime()`): "auto" runs pythonfmu FMUs in-process
+        (cosim.pythonfmu_runtime) and every other FMU through its binary; "binary" loads all
+        through their binaries with FMPy.
+        """
         path = Path(path)
         view = _describe(path, name)
         for pname in parameters or {}:
@@ -170,7 +203,9 @@ class FmuInstance:
         unzip = extracted_dir(path)
         log = LogSink(maxlen=LOG_LINES)
         log.instance = name
-        adapter_type = adapter_class(view.fmi3)
+        adapter_type: type[FmiAdapter] = adapter_class(view.fmi3)
+        if check_runtime(runtime or fmi_runtime()) == AUTO and is_pythonfmu(unzip, view.model_description):
+            adapter_type = InProcessAdapter
         try:
             slave = adapter_type.instantiate(view.model_description, unzip, name, log)
         except Exception as exc:
@@ -295,7 +330,7 @@ class FmuInstance:
         if self._state is not None:
             self._free_state()
         state = self._new_state()
-        ref = ctypes.byref(state)
+        ref = self._state_ref(state)
         start = perf_counter()
         status = self._raw_get_state(self._component, ref)
         self.stats.tally(self._get_state_count, perf_counter() - start)
@@ -312,7 +347,7 @@ class FmuInstance:
             self._check(status, "setFMUstate")
 
     def _free_state(self) -> None:
-        ref = ctypes.byref(self._state)
+        ref = self._state_ref(self._state)
         start = perf_counter()
         status = self._raw_free_state(self._component, ref)
         self.stats.add("free_state", perf_counter() - start)
@@ -330,7 +365,7 @@ class FmuInstance:
         try:
             self._check(self._raw_set_state(self._component, state), "setFMUstate")
         finally:
-            self._raw_free_state(self._component, ctypes.byref(state))
+            self._raw_free_state(self._component, self._state_ref(state))
 
     def real_outputs(self) -> list[str]:
         """Names of every Real/Float64 output (FMI 3 arrays by their array name)."""

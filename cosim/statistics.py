@@ -26,11 +26,12 @@ class CallStats:
     `CallCounter` of a kind, which the FMU wrapper keeps to `tally` its calls without a look-up.
     """
 
-    __slots__ = ("_counters", "total_seconds")
+    __slots__ = ("_counters", "total_seconds", "runtime")
 
-    def __init__(self) -> None:
+    def __init__(self, runtime: str | None = None) -> None:
         self._counters = {kind: CallCounter() for kind in CALL_KINDS}
         self.total_seconds = 0.0  # sum of the seconds, kept running (read twice per step by the master)
+        self.runtime = runtime  # how the calls were made: "in-process" or "binary" (cosim.fmu)
 
     def counter(self, kind: str) -> CallCounter:
         return self._counters[kind]
@@ -55,7 +56,10 @@ class CallStats:
         return {kind: c.seconds for kind, c in self._counters.items()}
 
     def as_dict(self) -> dict:
-        return {"calls": dict(self.calls), "seconds": dict(self.seconds)}
+        out = {"calls": dict(self.calls), "seconds": dict(self.seconds)}
+        if self.runtime is not None:
+            out["runtime"] = self.runtime
+        return out
 
 
 @dataclass(slots=True)

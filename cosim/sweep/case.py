@@ -79,6 +79,7 @@ class CaseTask:
     daf_span: int = 0
     series_dir: str | None = None  # keep the case's own result files here (None: memory only)
     one_way: bool = True  # moving forces only: one bridge evaluation per step (cosim.one_way)
+    fmi_runtime: str | None = None  # "auto" / "binary" as the sweep was started with (None: the worker's)
 
 
 def prime_worker(bundle: FmuBundle | None = None) -> bool:
@@ -96,7 +97,8 @@ def prime_worker(bundle: FmuBundle | None = None) -> bool:
     if bundle is not None:
         bundle.install()
     for kind in bundle.files if bundle is not None else ("bridge", "vehicle", "multibody_vehicle"):
-        FmuInstance.load(build_fmu(kind), f"prime-{kind}-{os.getpid()}").terminate()
+        # through the binary whatever the runtime: it is the export library that needs priming
+        FmuInstance.load(build_fmu(kind), f"prime-{kind}-{os.getpid()}", runtime="binary").terminate()
     return threading.current_thread() is threading.main_thread()
 
 
@@ -146,6 +148,11 @@ def execute_case(task: CaseTask, bundle: FmuBundle | None = None) -> dict[str, A
         "fmus": {kind: digest for kind, (digest, _, _) in bundle.files.items()} if bundle else {},
     }
     try:
+        from cosim.fmu import RUNTIME_VARIABLE, fmi_runtime
+
+        if task.fmi_runtime is not None:
+            os.environ[RUNTIME_VARIABLE] = task.fmi_runtime
+        record["fmi_runtime"] = fmi_runtime()
         if bundle is not None:
             bundle.install()
         results, scenario = _run(task)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from cosim.cli_options import no_progress_option, output_option
+from cosim.cli_options import fmi_runtime_option, no_progress_option, output_option
 
 EXIT_INCOMPLETE = 1  # some cases failed or did not converge (they are recorded; rerun to retry)
 SHOWN_ROWS = 40
@@ -30,6 +30,7 @@ SHOWN_ROWS = 40
 )
 @click.option("--list", "list_only", is_flag=True, help="List the cases (id and parameters) and exit.")
 @no_progress_option
+@fmi_runtime_option
 @click.option("--no-plots", is_flag=True, help="Do not write the DAF / acceleration plot.")
 @click.option(
     "--only",

@@ -93,6 +93,7 @@ def run_sweep(
                 plan.spec.daf.span,
                 str(store.cases / case.id) if plan.spec.sweep.save_series else None,
                 plan.spec.sweep.one_way,
+                os.environ.get("COSIM_FMI_RUNTIME"),  # cosim.fmu.RUNTIME_VARIABLE, set by --fmi-runtime
             )
             for case in todo
         ]

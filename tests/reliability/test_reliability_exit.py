@@ -21,7 +21,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def environment() -> dict:
-    env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg")
+    """The FMUs through their binaries: the exit-time flaw is the export library's."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg", COSIM_FMI_RUNTIME="binary")
     env.setdefault("COSIM_CACHE", str(ROOT / ".cosim-cache"))
     return env
 

@@ -189,3 +189,18 @@ def test_command_line_on_an_existing_scheduler(first_run, client):
     assert "warning: 1 stored case(s) were computed with FMUs built from other sources" in result.output
     listing = CliRunner().invoke(sweep_command, [str(plan.source), "--list"])
     assert listing.exit_code == 0 and all(c.id in listing.output for c in plan.cases)
+
+
+def test_the_fmi_runtime_the_sweep_was_started_with_reaches_every_worker(first_run, client, monkeypatch):
+    plan, _ = first_run
+    records = {}
+    for runtime in ("binary", "auto"):
+        monkeypatch.setenv("COSIM_FMI_RUNTIME", runtime)  # as `cosim sweep --fmi-runtime` sets it
+        outcome = run_sweep(plan, plan.source.parent / f"out-{runtime}", client=client)
+        records[runtime] = outcome.table
+        stored = [json.loads(p.read_text()) for p in (outcome.folder / CASES_DIR).glob("*.json")]
+        assert len(stored) == len(plan.cases)
+        assert {r["fmi_runtime"] for r in stored} == {runtime}
+    pd.testing.assert_frame_equal(
+        records["binary"].drop(columns="wall_time_s"), records["auto"].drop(columns="wall_time_s")
+    )
