@@ -66,6 +66,7 @@ class FmiAdapter:
 
     SLAVE: Any = None  # FMPy's slave class
     state_ref: Callable[[Any], Any] = staticmethod(ctypes.byref)  # what get/free_state take
+    frees_states = True  # a saved state must be freed before the next is saved (FMU memory)
 
     @classmethod
     def instantiate(cls, md: Any, unzip: str, name: str, log: LogSink) -> Any:

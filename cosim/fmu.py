@@ -179,6 +179,7 @@ class FmuInstance:
         self._raw_free_state = adapter.free_state
         self._new_state = adapter.new_state
         self._state_ref = adapter.state_ref
+        self._frees_states = adapter.frees_states
 
     # ---------------------------------------------------------------- loading
 
@@ -327,7 +328,7 @@ class FmuInstance:
 
     def save_state(self) -> None:
         """Save the current state, freeing the previous snapshot first (one handle per instance)."""
-        if self._state is not None:
+        if self._state is not None and self._frees_states:
             self._free_state()
         state = self._new_state()
         ref = self._state_ref(state)

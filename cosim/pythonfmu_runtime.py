@@ -214,6 +214,7 @@ class InProcessAdapter(FmiAdapter):
     version = "2.0"
     prefix = "fmi2"
     runtime = "in-process"
+    frees_states = False  # a state is a Python object: the snapshot replaced is garbage-collected
 
     def __init__(self, slave: PythonFmuSlave):
         self.slave = slave

@@ -58,8 +58,9 @@ def test_group_is_one_raw_call_in_the_given_order():
     a.terminate()
 
 
-def test_state_restore_gives_a_bit_identical_continuation():
-    a = FmuInstance.load(build_test_fmu("master_test_mass_a"), "A", {"x0": 0.2})
+@pytest.mark.parametrize("runtime", ["binary", "auto"])
+def test_state_restore_gives_a_bit_identical_continuation(runtime):
+    a = FmuInstance.load(build_test_fmu("master_test_mass_a"), "A", {"x0": 0.2}, runtime=runtime)
     a.enter_initialization(0.0)
     a.exit_initialization(0.0)
     x = a.group(["x", "v"])
@@ -70,10 +71,11 @@ def test_state_restore_gives_a_bit_identical_continuation():
     assert list(x.get()) == [0.2, 0.0]
     a.do_step(0.0, 0.01, rollback=True)
     assert np.array_equal(x.get(), first)
-    a.save_state()  # frees the previous snapshot first
-    assert a.stats.calls["free_state"] == 1 and a.stats.calls["get_state"] == 2
+    a.save_state()  # through the binary: frees the previous snapshot first
+    freed = 1 if runtime == "binary" else 0  # in-process the snapshot replaced is garbage-collected
+    assert a.stats.calls["free_state"] == freed and a.stats.calls["get_state"] == 2
     a.terminate()
-    assert a.stats.calls["free_state"] == 2
+    assert a.stats.calls["free_state"] == freed + 1
 
 
 def test_fmi3_array_elements_and_scalars_in_one_group():
