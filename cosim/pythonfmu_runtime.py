@@ -40,12 +40,19 @@ OK, DISCARD, FATAL = 0, 2, 4
 _CLASS_NAME = re.compile(r"<class '[^']+\.([^']+)'")
 
 
+# the wrapper versions whose semantics this module reproduces (checked by tests/reliability/test_fmi_runtimes.py)
+WRAPPER_VERSIONS = re.compile(r"PythonFMU 0\.7(\.\d+)*$", re.IGNORECASE)
+
+
 def is_pythonfmu(unzip_directory: str | Path, md: Any) -> bool:
-    """Whether an extracted FMI 2 co-simulation FMU is a pythonfmu FMU (its binary the wrapper)."""
+    """Whether an extracted FMU is an FMI 2 co-simulation FMU made by a pythonfmu version whose
+    wrapper this module reproduces (others, and any other FMU, run through their binary)."""
     resources = Path(unzip_directory) / "resources"
-    tool = (getattr(md, "generationTool", None) or "").lower()
+    tool = (getattr(md, "generationTool", None) or "").strip()
     return (
-        md.fmiVersion == "2.0" and tool.startswith("pythonfmu") and (resources / "slavemodule.txt").is_file()
+        md.fmiVersion == "2.0"
+        and WRAPPER_VERSIONS.match(tool) is not None
+        and (resources / "slavemodule.txt").is_file()
     )
 
 

@@ -16,6 +16,7 @@ import os
 import shutil
 import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -87,14 +88,22 @@ def test_test_fmus_and_worked_examples_pick_the_same_class(thirdparty):
             inside.terminate()
 
 
-def test_only_fmi2_pythonfmu_fmus_run_in_process(tmp_path):
+def test_only_fmi2_fmus_of_pythonfmu_07_run_in_process(tmp_path):
     c_builder = _load_module("c_quarter_car_build_runtimes", TESTS / "fmus" / "c_quarter_car" / "build.py")
     fmi3_builder = _load_module(
         "fmi3_quarter_car_build_runtimes", TESTS / "fmus" / "fmi3_quarter_car" / "build.py"
     )
     c_fmu = c_builder.build_fmu(tmp_path / "c")
     fmi3_fmu = fmi3_builder.build_fmu(tmp_path / "fmi3")
-    for path in (c_fmu, fmi3_fmu):
+    other_version = tmp_path / "other_version.fmu"  # a wrapper whose semantics are not reproduced
+    with zipfile.ZipFile(build_fmu("vehicle")) as src, zipfile.ZipFile(other_version, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                assert b'generationTool="PythonFMU 0.7.0"' in data
+                data = data.replace(b'generationTool="PythonFMU 0.7.0"', b'generationTool="PythonFMU 0.6.5"')
+            dst.writestr(item, data)
+    for path in (c_fmu, fmi3_fmu, other_version):
         inst = FmuInstance.load(path, f"{path.stem}_auto", runtime="auto")
         try:
             assert inst.runtime == "binary"
