@@ -25,7 +25,17 @@ def test_cosim_run_loads_the_scenario_once(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(loader, "load_scenario", counted)
     scenario = ROOT / "scenarios" / "paper_example2.toml"
     main(
-        ["run", str(scenario), "--case", "moving_vehicle_ballast", "--no-plots", "-q", "-o", str(tmp_path)]
+        # not -q: that would leave the `cosim` logger quiet for the tests after this one
+        [
+            "run",
+            str(scenario),
+            "--case",
+            "moving_vehicle_ballast",
+            "--no-plots",
+            "--no-progress",
+            "-o",
+            str(tmp_path),
+        ]
         + ["--set", "simulation.end_time=0.002", "--set", "vehicle[0].front_axle_start=0.5"]
     )
     assert calls == [scenario]
