@@ -7,7 +7,9 @@ the preconditioned V (see scaling.py: each quantity weighed by its norm in the p
 Columns of the last `reuse` accepted steps are appended after the current step's columns, which
 lets a step start with a quasi-Newton update. The columns live as rows of two buffers
 (`DifferenceColumns`): V and W are views, so a call stacks nothing. Without any column (the very first iteration), the
-update is a constant relaxation by `initial_relaxation`.
+update is a constant relaxation by `initial_relaxation`. The least-squares update runs in one
+compiled call where numba is available (`iqn_kernel.py`, the same LAPACK/BLAS routines on the same
+data: the same bits), else through `qr_filter` (`compiled.py` chooses).
 """
 
 from __future__ import annotations
@@ -17,7 +19,8 @@ from collections import deque
 import numpy as np
 
 from cosim.acceleration.base import Acceleration
-from cosim.acceleration.qr_filter import FilteredQR, qr_filter
+from cosim.acceleration.compiled import iqn_kernel
+from cosim.acceleration.qr_filter import qr_filter
 from cosim.errors import ConfigurationError
 
 
@@ -102,8 +105,11 @@ class IQNILS(Acceleration):
         self._columns = DifferenceColumns(reuse)
         self._last_r: np.ndarray | None = None
         self._last_xt: np.ndarray | None = None
-        self.last_qr: FilteredQR | None = None
+        self.last_prefix = False  # the last filter kept the first k columns, 0..k-1
+        self._last_kept: np.ndarray | None = None  # ... or these (a view of the kernel's buffer)
         self._neg_weights: np.ndarray | None = None  # -weights, while the weights stay (one step)
+        self._kernel = iqn_kernel()  # None: the plain path
+        self._kept = np.empty(0, dtype=np.intp)  # the kernel's list of kept columns
 
     def next_iterate(self, x: np.ndarray, residual: np.ndarray) -> np.ndarray:
         self._observe(x)
@@ -116,14 +122,26 @@ class IQNILS(Acceleration):
         if not n:
             return x + self.initial_relaxation * residual
         weights = self.scaling.weights
+        if self._neg_weights is None:
+            self._neg_weights = -weights  # (-w) * r is -(w * r) exactly: the sign does not round
+        kernel = self._kernel
+        if kernel is not None:
+            if self._kept.size < n:
+                self._kept = np.empty(2 * n, dtype=np.intp)
+            k, prefix, iterate = kernel.update(
+                columns._v, columns._w, columns._start, columns._end, weights, residual, x_tilde,
+                self._neg_weights, self.filter_threshold, self._kept, kernel.FLAGS,
+            )  # fmt: skip
+            if k < 0:
+                raise np.linalg.LinAlgError(f"IQN-ILS least squares failed (LAPACK info {-k})")
+            self._last_kept, self.last_prefix = self._kept[:k], prefix
+            return iterate if k else x + self.initial_relaxation * residual
         v = columns.v() * weights[:, None]  # (m × columns)
         qr = qr_filter(v, self.filter_threshold)
-        self.last_qr = qr
+        self._last_kept, self.last_prefix = qr.kept, qr.prefix
         k = qr.kept.size
         if k == 0:
             return x + self.initial_relaxation * residual
-        if self._neg_weights is None:
-            self._neg_weights = -weights  # (-w) * r is -(w * r) exactly: the sign does not round
         alpha = qr.solve(self._neg_weights * residual)
         # the first k columns (the usual case): a view of W; else the kept ones gathered
         w = columns.w(k) if qr.prefix else columns.w_of(qr.kept)
@@ -138,6 +156,11 @@ class IQNILS(Acceleration):
         self._columns.step_converged()  # this step's columns become reused ones
         self._last_r = self._last_xt = None
         self._neg_weights = None  # the scaling has new weights
+
+    @property
+    def last_kept(self) -> np.ndarray | None:
+        """The columns the last least-squares update kept (positions among the live ones, newest 0)."""
+        return None if self._last_kept is None else self._last_kept.copy()
 
     @property
     def columns(self) -> int:

@@ -9,6 +9,7 @@ call counters against the calls made.
 
 from __future__ import annotations
 
+import importlib
 import math
 from collections import deque
 
@@ -47,7 +48,7 @@ class TextbookIQNILS(IQNILS):
             return x + self.initial_relaxation * residual
         weights = self.scaling.weights
         qr = qr_filter(np.array(v_cols).T * weights[:, None], self.filter_threshold)
-        self.last_qr = qr
+        self._last_kept, self.last_prefix = qr.kept, qr.prefix
         if qr.kept.size == 0:
             return x + self.initial_relaxation * residual
         alpha = qr.solve(-weights * residual)
@@ -60,8 +61,9 @@ class TextbookIQNILS(IQNILS):
         super().step_converged()
 
 
-def _fixed_point_runs(m: int, filter_threshold: float, steps: int = 12, reuse: int = 3):
-    """Iterates of both implementations on a nonlinear contraction whose data drift from step to step."""
+def _fixed_point_runs(m: int, filter_threshold: float, steps: int = 12, reuse: int = 3, kernel=None):
+    """Iterates of both implementations on a nonlinear contraction whose data drift from step to step
+    (`kernel`: the fast one's least-squares update, the compiled module or None for the plain path)."""
     rng = np.random.default_rng(m)
     a = 0.6 * rng.standard_normal((m, m)) / math.sqrt(m)
     quantities = ["force" if i % 2 else "displacement" for i in range(m)]
@@ -69,6 +71,8 @@ def _fixed_point_runs(m: int, filter_threshold: float, steps: int = 12, reuse: i
     runs = []
     for make in (IQNILS, TextbookIQNILS):
         acc = make(initial_relaxation=0.5, reuse=reuse, filter_threshold=filter_threshold)
+        if make is IQNILS:
+            acc._kernel = kernel
         acc.setup(quantities)
         x = scale * 0.1
         seen, prefixes = [], set()
@@ -81,23 +85,76 @@ def _fixed_point_runs(m: int, filter_threshold: float, steps: int = 12, reuse: i
             for _ in range(1 if step % 5 == 4 else 3 + step % 4):  # some steps leave no column
                 x = acc.next_iterate(x, g(x) - x)
                 seen.append(x.copy())
-                if acc.last_qr is not None:
-                    prefixes.add(acc.last_qr.prefix)
+                if acc.last_kept is not None:
+                    prefixes.add(acc.last_prefix)
             acc.step_converged()
         runs.append((seen, prefixes))
     return runs
 
 
+def _compiled():
+    """The compiled least-squares update (skips where numba is missing)."""
+    pytest.importorskip("numba")
+    return importlib.import_module("cosim.acceleration.iqn_kernel")
+
+
+@pytest.mark.parametrize("path", ["plain", "compiled"])
 @pytest.mark.parametrize("reuse", [0, 1, 3, 8])
-@pytest.mark.parametrize("m, threshold", [(2, 1e-8), (6, 1e-8), (12, 0.3), (40, 0.5)])
-def test_iqn_ils_gives_the_textbook_iterates_bit_for_bit(m, threshold, reuse):
-    (fast, prefixes), (reference, _) = _fixed_point_runs(m, threshold, steps=40, reuse=reuse)
+@pytest.mark.parametrize("m, threshold", [(1, 1e-8), (2, 1e-8), (6, 1e-8), (12, 0.3), (40, 0.5)])
+def test_iqn_ils_gives_the_textbook_iterates_bit_for_bit(m, threshold, reuse, path):
+    kernel = _compiled() if path == "compiled" else None
+    (fast, prefixes), (reference, _) = _fixed_point_runs(m, threshold, steps=40, reuse=reuse, kernel=kernel)
     assert len(fast) == len(reference)
     for k, (a, b) in enumerate(zip(fast, reference)):
         assert np.array_equal(a, b), f"iterate {k} differs by {np.max(np.abs(a - b))}"
     assert True in prefixes  # the view of the first k columns was taken
     if threshold > 0.1 and reuse >= 3:
         assert False in prefixes  # and a column inside the stack was dropped (the copied W)
+
+
+def _least_squares_cases(seed: int = 14):
+    """Random V, W (rows of buffers, newest first) of m = 1..40 rows, with zero, repeated and
+    near-dependent columns, and thresholds from 0 (keep all independent) to 0.5 (drop many)."""
+    rng = np.random.default_rng(seed)
+    for m in range(1, 41):
+        for trial in range(12):
+            n = int(rng.integers(1, 2 * m + 3))  # more columns than rows too
+            start = int(rng.integers(0, 3))
+            v = rng.standard_normal((start + n + 2, m)) * np.exp(rng.standard_normal(m))
+            w = rng.standard_normal((start + n + 2, m))
+            if trial % 4 == 1 and n > 1:
+                v[start + 1] = 1.5 * v[start] + 1e-12 * rng.standard_normal(m)  # near-dependent
+            if trial % 4 == 2:
+                v[start + n - 1] = 0.0  # a zero column: never a candidate
+            if trial % 4 == 3 and n > 2:
+                v[start + 2] = v[start]  # a repeated column
+            weights = np.exp(3.0 * rng.standard_normal(m))
+            threshold = (0.0, 1e-8, 0.3, 0.5)[trial % 4]
+            yield m, n, start, v, w, weights, rng.standard_normal(m), rng.standard_normal(m), threshold
+
+
+def test_the_compiled_least_squares_update_is_the_plain_one_bit_for_bit():
+    kernel = _compiled()
+    kept_counts, drops, views = set(), 0, {True: 0, False: 0}
+    for m, n, start, v, w, weights, residual, x_tilde, threshold in _least_squares_cases():
+        qr = qr_filter(v[start : start + n].T * weights[:, None], threshold)
+        kept = np.full(n, -1, dtype=np.intp)
+        k, prefix, got = kernel.update(
+            v, w, start, start + n, weights, residual, x_tilde, -weights, threshold, kept, kernel.FLAGS
+        )
+        assert k == qr.kept.size and list(kept[:k]) == qr.kept.tolist(), (m, n, threshold)
+        kept_counts.add(k)
+        drops += k < min(m, int(np.count_nonzero(np.any(v[start : start + n], axis=1))))
+        if k == 0:
+            continue
+        assert prefix == qr.prefix
+        views[prefix] += 1
+        alpha = qr.solve(-weights * residual)
+        columns = w[start : start + n].T[:, :k] if qr.prefix else w[start + qr.kept].T
+        expected = x_tilde + columns.dot(alpha)
+        assert np.array_equal(got, expected), (m, n, k, np.max(np.abs(got - expected)))
+    # the cases cover one kept column, many, filter drops and gathered (non-prefix) W columns
+    assert {1, 2, 40} <= kept_counts and drops > 50 and min(views.values()) > 20
 
 
 def test_iqn_ils_takes_the_new_weights_of_every_step():
