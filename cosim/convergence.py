@@ -58,6 +58,22 @@ class ResidualNorm:
         self._small = self._positive and self.atol.size <= SMALL  # plain floats beat numpy calls here
         self._atol_list, self._rtol_list = self.atol.tolist(), self.rtol.tolist()
 
+    def of_difference(self, value: np.ndarray, x: np.ndarray) -> float:
+        """The norm of r = value − x (value = G(x)), without forming r when the entries are few: the
+        same IEEE subtraction entry by entry, so the same bits as `self(value - x, value)`."""
+        if self._small and value.size:
+            if self._absolute:
+                return max_or_nan(
+                    [abs(g - y) / a for g, y, a in zip(value.tolist(), x.tolist(), self._atol_list)]
+                )
+            return max_or_nan(
+                [
+                    abs(g - y) / (a + b * abs(g))
+                    for g, y, a, b in zip(value.tolist(), x.tolist(), self._atol_list, self._rtol_list)
+                ]
+            )
+        return self(value - x, value)
+
     def __call__(self, residual: np.ndarray, value: np.ndarray) -> float:
         if residual.size == 0:
             return 0.0

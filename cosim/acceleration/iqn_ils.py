@@ -42,16 +42,13 @@ class DifferenceColumns:
     def __len__(self) -> int:
         return self._end - self._start
 
-    def insert(
-        self, residual: np.ndarray, last_r: np.ndarray, x_tilde: np.ndarray, last_xt: np.ndarray
-    ) -> None:
-        """Put Δr = residual − last_r and Δx̃ = x_tilde − last_xt in front (computed into the buffers)."""
+    def claim(self, m: int) -> int:
+        """The row in front for a new column of m entries (the caller fills it in both buffers)."""
         if self._start == 0:
-            self._make_room(residual.size)
+            self._make_room(m)
         self._start -= 1
-        np.subtract(residual, last_r, out=self._v[self._start])
-        np.subtract(x_tilde, last_xt, out=self._w[self._start])
         self._current += 1
+        return self._start
 
     def step_converged(self) -> None:
         """This step's columns become reused ones (if any); the oldest step beyond `reuse` leaves."""
@@ -103,45 +100,52 @@ class IQNILS(Acceleration):
         self.reuse = reuse
         self.filter_threshold = filter_threshold
         self._columns = DifferenceColumns(reuse)
-        self._last_r: np.ndarray | None = None
-        self._last_xt: np.ndarray | None = None
+        self._last = np.empty((2, 0))  # r and x̃ = x + r of the step's last iteration, while _has_last
+        self._has_last = False
         self.last_prefix = False  # the last filter kept the first k columns, 0..k-1
         self._last_kept: np.ndarray | None = None  # ... or these (a view of the kernel's buffer)
         self._neg_weights: np.ndarray | None = None  # -weights, while the weights stay (one step)
         self._kernel = iqn_kernel()  # None: the plain path
         self._kept = np.empty(0, dtype=np.intp)  # the kernel's list of kept columns
+        self._relaxation = np.array([initial_relaxation, filter_threshold])  # the kernel's parameters
 
     def next_iterate(self, x: np.ndarray, residual: np.ndarray) -> np.ndarray:
         self._observe(x)
-        x_tilde = x + residual  # a new array, never handed out: kept without a copy
         columns = self._columns
-        if self._last_r is not None and self._last_xt is not None:  # set together
-            columns.insert(residual, self._last_r, x_tilde, self._last_xt)
-        self._last_r, self._last_xt = residual.copy(), x_tilde
-        n = len(columns)
-        if not n:
-            return x + self.initial_relaxation * residual
-        weights = self.scaling.weights
-        if self._neg_weights is None:
-            self._neg_weights = -weights  # (-w) * r is -(w * r) exactly: the sign does not round
+        new = self._has_last  # a new column Δr, Δx̃ from the step's previous iteration, in front
+        row = columns.claim(x.size) if new else -1
+        self._has_last = True
+        if self._last.shape[1] != x.size:
+            self._last = np.empty((2, x.size))
         kernel = self._kernel
         if kernel is not None:
-            if self._kept.size < n:
-                self._kept = np.empty(2 * n, dtype=np.intp)
-            k, prefix, iterate = kernel.update(
-                columns._v, columns._w, columns._start, columns._end, weights, residual, x_tilde,
-                self._neg_weights, self.filter_threshold, self._kept, kernel.FLAGS,
+            if self._kept.size < len(columns):
+                self._kept = np.empty(2 * len(columns), dtype=np.intp)
+            k, prefix, iterate = kernel.next_iterate(
+                x, residual, self._last, columns._v, columns._w, columns._start, columns._end, new,
+                self.scaling.weights, self._relaxation, self._kept, kernel.FLAGS,
             )  # fmt: skip
             if k < 0:
                 raise np.linalg.LinAlgError(f"IQN-ILS least squares failed (LAPACK info {-k})")
             self._last_kept, self.last_prefix = self._kept[:k], prefix
-            return iterate if k else x + self.initial_relaxation * residual
+            return iterate
+        last_r, last_xt = self._last
+        x_tilde = x + residual
+        if new:
+            np.subtract(residual, last_r, out=columns._v[row])
+            np.subtract(x_tilde, last_xt, out=columns._w[row])
+        last_r[:], last_xt[:] = residual, x_tilde
+        if not len(columns):
+            return x + self.initial_relaxation * residual
+        weights = self.scaling.weights
         v = columns.v() * weights[:, None]  # (m × columns)
         qr = qr_filter(v, self.filter_threshold)
         self._last_kept, self.last_prefix = qr.kept, qr.prefix
         k = qr.kept.size
         if k == 0:
             return x + self.initial_relaxation * residual
+        if self._neg_weights is None:
+            self._neg_weights = -weights  # (-w) * r is -(w * r) exactly: the sign does not round
         alpha = qr.solve(self._neg_weights * residual)
         # the first k columns (the usual case): a view of W; else the kept ones gathered
         w = columns.w(k) if qr.prefix else columns.w_of(qr.kept)
@@ -154,7 +158,7 @@ class IQNILS(Acceleration):
     def step_converged(self) -> None:
         super().step_converged()
         self._columns.step_converged()  # this step's columns become reused ones
-        self._last_r = self._last_xt = None
+        self._has_last = False
         self._neg_weights = None  # the scaling has new weights
 
     @property

@@ -48,7 +48,43 @@ FLAGS = np.array([ord("U"), ord("N"), ord("N")], dtype=np.uint8)  # dtrtrs: uppe
 
 
 @njit(cache=True, nogil=True)
-def update(vbuf, wbuf, start, end, weights, residual, x_tilde, neg_weights, threshold, kept, flags):
+def next_iterate(x, residual, last, vbuf, wbuf, start, end, new, weights, parameters, kept, flags):
+    """`IQNILS.next_iterate` after observing x: the new column, then the update (a new iterate).
+
+    x̃ = x + r; if `new`, Δr = r − last[0] and Δx̃ = x̃ − last[1] go to the row `start` of `vbuf`,
+    `wbuf` (the front: the live columns are rows start..end−1, newest first); last = (r, x̃). With
+    the kept columns, x̃ + W α (`update`); without any, x + ω r (ω = parameters[0], the filter
+    threshold parameters[1]). Returns (k, prefix, iterate) as `update` does."""
+    m = x.shape[0]
+    x_tilde = np.empty(m)
+    for i in range(m):
+        x_tilde[i] = x[i] + residual[i]
+    if new:
+        for i in range(m):
+            vbuf[start, i] = residual[i] - last[0, i]
+            wbuf[start, i] = x_tilde[i] - last[1, i]
+    for i in range(m):
+        last[0, i] = residual[i]
+        last[1, i] = x_tilde[i]
+    return _finish(x, residual, x_tilde, vbuf, wbuf, start, end, weights, parameters, kept, flags)
+
+
+@njit(cache=True, nogil=True)
+def _finish(x, residual, x_tilde, vbuf, wbuf, start, end, weights, parameters, kept, flags):
+    k, prefix, iterate = 0, False, x_tilde
+    if end > start:
+        k, prefix, iterate = update(
+            vbuf, wbuf, start, end, weights, residual, x_tilde, parameters[1], kept, flags
+        )
+    if k == 0:
+        iterate = np.empty(x.shape[0])
+        for i in range(x.shape[0]):
+            iterate[i] = x[i] + parameters[0] * residual[i]
+    return k, prefix, iterate
+
+
+@njit(cache=True, nogil=True)
+def update(vbuf, wbuf, start, end, weights, residual, x_tilde, threshold, kept, flags):
     """x̃ + W[:, kept] α with α = argmin |Ṽ[:, kept] α + w ∘ r| (Ṽ = diag(w) V, the QR2 filter).
 
     V, W are the rows start:end of `vbuf`, `wbuf` (newest first). Returns (k, prefix, iterate):
@@ -106,7 +142,7 @@ def update(vbuf, wbuf, start, end, weights, residual, x_tilde, neg_weights, thre
         return -abs(ints[4]), False, x_tilde
     rhs = np.empty(m)
     for i in range(m):
-        rhs[i] = neg_weights[i] * residual[i]
+        rhs[i] = (-weights[i]) * residual[i]  # -(w r) exactly: the sign does not round
     alpha = np.empty(k)  # Q^T rhs as ndarray.dot computes it (Q^T: the rows of `a`, C order k × m)
     if m == 1:
         alpha[0] = 0.0 + a[0, 0] * rhs[0]

@@ -197,7 +197,7 @@ class CouplingScheme(ABC):
         for inst in instances:
             inst.save_state()
         run, read = self.sweep.run, self.read
-        norm, measure = self.residual_norm, self.compatibility.measure
+        norm, measure = self.residual_norm.of_difference, self.compatibility.measure
         satisfied, next_iterate = self.compatibility.norm.satisfied, self.acceleration.next_iterate
         least, most = self.min_iterations, self.max_iterations
         iterations = 0
@@ -207,13 +207,12 @@ class CouplingScheme(ABC):
                 for inst in instances:
                     inst.restore_state()
             g = run(x, signals, t, h, True)  # the sweep's buffer: read here only, before the next sweep
-            r = g - x
-            residual = norm(r, g)
+            residual = norm(g, x)  # of r = g − x, formed below only if the iteration goes on
             compat = measure(read)
             ok = residual <= 1.0 and satisfied(compat)
             if (ok and iterations >= least) or iterations >= most:
                 break
-            x = next_iterate(x, r)
+            x = next_iterate(x, g - x)
         stats = self._outcome(step_index, t_end, iterations, residual, compat, ok, f"step {step_index}")
         self.acceleration.step_converged()
         self.extrapolation.push(t_end, self.sweep.accepted_iterate())

@@ -31,6 +31,7 @@ class TextbookIQNILS(IQNILS):
         self._v_cols: list[np.ndarray] = []  # current step, newest first
         self._w_cols: list[np.ndarray] = []
         self._reused: deque = deque(maxlen=self.reuse if self.reuse else 1)
+        self._last_r = self._last_xt = None
 
     def next_iterate(self, x, residual):
         self._observe(x)
@@ -58,6 +59,7 @@ class TextbookIQNILS(IQNILS):
         if self._v_cols and self.reuse:
             self._reused.append((self._v_cols, self._w_cols))
         self._v_cols, self._w_cols = [], []
+        self._last_r = self._last_xt = None
         super().step_converged()
 
 
@@ -140,7 +142,7 @@ def test_the_compiled_least_squares_update_is_the_plain_one_bit_for_bit():
         qr = qr_filter(v[start : start + n].T * weights[:, None], threshold)
         kept = np.full(n, -1, dtype=np.intp)
         k, prefix, got = kernel.update(
-            v, w, start, start + n, weights, residual, x_tilde, -weights, threshold, kept, kernel.FLAGS
+            v, w, start, start + n, weights, residual, x_tilde, threshold, kept, kernel.FLAGS
         )
         assert k == qr.kept.size and list(kept[:k]) == qr.kept.tolist(), (m, n, threshold)
         kept_counts.add(k)
