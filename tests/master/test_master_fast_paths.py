@@ -366,3 +366,26 @@ def test_plain_forward_copies_from_several_sources_gather_the_same_inputs():
     for fast, reference in zip(*outcomes):
         for a, b in zip(fast, reference):
             assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("size", [0, 1, 2, 7, 16, 17, 40])
+@pytest.mark.parametrize("kind", ["absolute", "relative", "zero_atol"])
+def test_the_residual_norm_of_a_difference_is_that_of_the_formed_residual(size, kind):
+    from cosim.convergence import ResidualNorm, Tolerance
+
+    tolerance = {
+        "absolute": Tolerance(atol=1e-9),
+        "relative": Tolerance(atol=1e-10, rtol=1e-6),
+        "zero_atol": Tolerance(rtol=1e-6),
+    }[kind]
+    norm = ResidualNorm(["q"] * size, {"q": tolerance}, None)
+    rng = np.random.default_rng(size)
+    for trial in range(50):
+        x = rng.standard_normal(size) * 10.0 ** rng.integers(-6, 6)
+        g = x + rng.standard_normal(size) * 10.0 ** rng.integers(-14, -4)
+        if size and trial % 10 == 3:
+            g[trial % size] = np.nan  # a NaN residual is never below the tolerance
+        if size and trial % 10 == 5:
+            g[:] = x  # exact convergence (0/0 where atol = 0)
+        expected, got = norm(g - x, g), norm.of_difference(g, x)
+        assert got == expected or (math.isnan(got) and math.isnan(expected)), (trial, got, expected)
