@@ -290,6 +290,16 @@ class _Stage:
         self.g_scale, self.g_offset, self.g_plain = empty, empty, True
 
 
+def _view_pair(
+    target: np.ndarray, at: Index, source: np.ndarray, of: Index
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """(target[at], source[of]) as views, made once, when both index by slices (then
+    `pair[0][...] = pair[1]` is `target[at] = source[of]` without indexing anew); else None."""
+    if isinstance(at, slice) and isinstance(of, slice):
+        return target[at], source[of]
+    return None
+
+
 class Sweep:
     """One evaluation of the coupled instances in `order`: set inputs, doStep, read outputs.
 
@@ -430,12 +440,36 @@ class Sweep:
                 # x[whole slice] is x itself: give the array, not a view of it
                 if isinstance(x_idx, slice) and x_idx == whole_x:
                     x_idx = None
-                x_copy = (e.x_pos, x_idx)
-            forward = tuple(self._merged(e.buffer, e.forward)) if e.send is not None and e.forward else None
+                # the whole x into a slice of the buffer: through a view made once
+                x_copy = (
+                    e.buffer[e.x_pos] if x_idx is None and isinstance(e.x_pos, slice) else None,
+                    e.x_pos,
+                    x_idx,
+                )
+            forward = None
+            if e.send is not None and e.forward:
+                forward = tuple(
+                    (
+                        _view_pair(e.buffer, pos, source, out_pos) if plain else None,
+                        source,
+                        pos,
+                        out_pos,
+                        scale,
+                        offset,
+                        plain,
+                    )
+                    for source, pos, out_pos, scale, offset, plain in self._merged(e.buffer, e.forward)
+                )
             signal = (e.signal_pos, e.signal_idx) if e.send is not None and e.signalled else None
             to_g = None
             if e.outputs is not None and e.to_g:
-                to_g = (e.g_pos, e.g_out, None if e.g_plain else e.g_scale, e.g_offset)
+                to_g = (
+                    _view_pair(self.g, e.g_pos, e.view, e.g_out) if e.g_plain else None,
+                    e.g_pos,
+                    e.g_out,
+                    None if e.g_plain else e.g_scale,
+                    e.g_offset,
+                )
             plan.append(
                 (
                     e.buffer if e.send is not None else None,
@@ -477,11 +511,16 @@ class Sweep:
         for buf, x_copy, forward, signal, send, timing, do_step, read_into, out, to_g in self._steps:
             if send is not None:
                 if x_copy is not None:
-                    x_pos, x_idx = x_copy
-                    buf[x_pos] = x if x_idx is None else x[x_idx]
+                    x_view, x_pos, x_idx = x_copy
+                    if x_view is not None:
+                        x_view[...] = x
+                    else:
+                        buf[x_pos] = x if x_idx is None else x[x_idx]
                 if forward is not None:
-                    for source, pos, out_pos, scale, offset, plain in forward:
-                        if plain:
+                    for views, source, pos, out_pos, scale, offset, plain in forward:
+                        if views is not None:
+                            views[0][...] = views[1]
+                        elif plain:
                             buf[pos] = source[out_pos]
                         else:
                             buf[pos] = scale * source[out_pos] + offset
@@ -498,8 +537,10 @@ class Sweep:
             if read_into is not None:
                 read_into(out)
                 if to_g is not None:
-                    g_pos, g_out, g_scale, g_offset = to_g
-                    if g_scale is None:
+                    views, g_pos, g_out, g_scale, g_offset = to_g
+                    if views is not None:
+                        views[0][...] = views[1]
+                    elif g_scale is None:
                         g[g_pos] = out[g_out]
                     else:
                         g[g_pos] = g_scale * out[g_out] + g_offset
