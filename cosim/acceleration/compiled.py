@@ -37,6 +37,7 @@ def iqn_kernel() -> ModuleType | None:
     if mode == "numpy":
         return None
     if mode not in _kernels:
+        _kernels[mode] = None  # the plain path while the check below builds its IQN-ILS instances
         try:
             from cosim.acceleration import iqn_kernel as module
 
@@ -52,21 +53,26 @@ def iqn_kernel() -> ModuleType | None:
 
 
 def _agrees(module: ModuleType) -> bool:
-    """The kernel's iterate equals the plain path's, bit for bit, on a few small problems (other
-    numpy/BLAS builds than the ones it was checked on may sum differently: then the plain path)."""
-    from cosim.acceleration.qr_filter import qr_filter
+    """IQN-ILS with the kernel gives the plain path's iterates, bit for bit, on small problems (other
+    numpy/BLAS builds than the ones it was checked on may sum differently: then the plain path).
+    This also loads the compiled code once, before any step is timed."""
+    from cosim.acceleration.iqn_ils import IQNILS
 
     rng = np.random.default_rng(14)
-    for m, n in ((1, 1), (2, 1), (2, 3), (5, 4)):
-        v, w = rng.standard_normal((n, m)), rng.standard_normal((n, m))
-        weights, residual, x_tilde = rng.random(m) + 0.5, rng.standard_normal(m), rng.standard_normal(m)
-        kept = np.empty(n, dtype=np.intp)
-        k, prefix, got = module.update(
-            v, w, 0, n, weights, residual, x_tilde, -weights, 1e-8, kept, module.FLAGS
-        )
-        qr = qr_filter(v.T * weights[:, None], 1e-8)
-        columns = w.T[:, : qr.kept.size] if qr.prefix else w[qr.kept].T
-        expected = x_tilde + columns.dot(qr.solve(-weights * residual))
-        if k != qr.kept.size or not np.array_equal(got, expected):
-            return False
+    for m in (1, 2, 5):
+        a = 0.5 * rng.standard_normal((m, m)) / m
+        b = rng.standard_normal(m)
+        fast, plain = IQNILS(reuse=2), IQNILS(reuse=2)
+        fast._kernel, plain._kernel = module, None
+        for acceleration in (fast, plain):
+            acceleration.setup(["q"] * m)
+        x_fast = x_plain = np.zeros(m)
+        for step in range(3):
+            for _ in range(3):
+                x_fast = fast.next_iterate(x_fast, a @ x_fast + b * (1 + step) - x_fast)
+                x_plain = plain.next_iterate(x_plain, a @ x_plain + b * (1 + step) - x_plain)
+                if not np.array_equal(x_fast, x_plain):
+                    return False
+            fast.step_converged()
+            plain.step_converged()
     return True
