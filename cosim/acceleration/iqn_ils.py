@@ -8,7 +8,7 @@ Columns of the last `reuse` accepted steps are appended after the current step's
 lets a step start with a quasi-Newton update. The columns live as rows of two buffers
 (`DifferenceColumns`): V and W are views, so a call stacks nothing. Without any column (the very first iteration), the
 update is a constant relaxation by `initial_relaxation`. The least-squares update runs in one
-compiled call where numba is available (`iqn_kernel.py`, the same LAPACK/BLAS routines on the same
+compiled call where numba is available (`kernels.py`, the same LAPACK/BLAS routines on the same
 data: the same bits), else through `qr_filter` (`compiled.py` chooses).
 """
 
@@ -19,7 +19,7 @@ from collections import deque
 import numpy as np
 
 from cosim.acceleration.base import Acceleration
-from cosim.acceleration.compiled import iqn_kernel
+from cosim.acceleration.compiled import kernels
 from cosim.acceleration.qr_filter import qr_filter
 from cosim.errors import ConfigurationError
 
@@ -34,7 +34,8 @@ class DifferenceColumns:
 
     def __init__(self, reuse: int):
         self.reuse = reuse
-        self._v = self._w = np.empty((0, 0))
+        self._vw = np.empty((2, 0, 0))  # V's columns as the rows of _vw[0], W's of _vw[1]
+        self._v, self._w = self._vw
         self._start = self._end = 0
         self._current = 0  # columns of the current step
         self._past: deque[int] = deque()  # columns of each reused step, oldest first
@@ -75,11 +76,11 @@ class DifferenceColumns:
     def _make_room(self, m: int) -> None:
         live = self._end - self._start
         capacity = max(2 * (live + 1), 16)
-        v, w = np.empty((capacity, m)), np.empty((capacity, m))
+        vw = np.empty((2, capacity, m))
         if live:
-            v[capacity - live :] = self._v[self._start : self._end]
-            w[capacity - live :] = self._w[self._start : self._end]
-        self._v, self._w = v, w
+            vw[:, capacity - live :] = self._vw[:, self._start : self._end]
+        self._vw = vw
+        self._v, self._w = vw
         self._start, self._end = capacity - live, capacity
 
 
@@ -105,7 +106,7 @@ class IQNILS(Acceleration):
         self.last_prefix = False  # the last filter kept the first k columns, 0..k-1
         self._last_kept: np.ndarray | None = None  # ... or these (a view of the kernel's buffer)
         self._neg_weights: np.ndarray | None = None  # -weights, while the weights stay (one step)
-        self._kernel = iqn_kernel()  # None: the plain path
+        self._kernel = kernels()  # None: the plain path
         self._kept = np.empty(0, dtype=np.intp)  # the kernel's list of kept columns
         self._relaxation = np.array([initial_relaxation, filter_threshold])  # the kernel's parameters
 
@@ -122,8 +123,8 @@ class IQNILS(Acceleration):
             if self._kept.size < len(columns):
                 self._kept = np.empty(2 * len(columns), dtype=np.intp)
             k, prefix, iterate = kernel.next_iterate(
-                x, residual, self._last, columns._v, columns._w, columns._start, columns._end, new,
-                self.scaling.weights, self._relaxation, self._kept, kernel.FLAGS,
+                x, residual, self._last, columns._vw, columns._start, columns._end, new,
+                self.scaling.weights, self._relaxation, self._kept,
             )  # fmt: skip
             if k < 0:
                 raise np.linalg.LinAlgError(f"IQN-ILS least squares failed (LAPACK info {-k})")

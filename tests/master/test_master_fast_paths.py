@@ -95,9 +95,9 @@ def _fixed_point_runs(m: int, filter_threshold: float, steps: int = 12, reuse: i
 
 
 def _compiled():
-    """The compiled least-squares update (skips where numba is missing)."""
+    """The compiled acceleration updates (skips where numba is missing)."""
     pytest.importorskip("numba")
-    return importlib.import_module("cosim.acceleration.iqn_kernel")
+    return importlib.import_module("cosim.acceleration.kernels")
 
 
 @pytest.mark.parametrize("path", ["plain", "compiled"])
@@ -141,9 +141,7 @@ def test_the_compiled_least_squares_update_is_the_plain_one_bit_for_bit():
     for m, n, start, v, w, weights, residual, x_tilde, threshold in _least_squares_cases():
         qr = qr_filter(v[start : start + n].T * weights[:, None], threshold)
         kept = np.full(n, -1, dtype=np.intp)
-        k, prefix, got = kernel.update(
-            v, w, start, start + n, weights, residual, x_tilde, threshold, kept, kernel.FLAGS
-        )
+        k, prefix, got = kernel.update(v, w, start, start + n, weights, residual, x_tilde, threshold, kept)
         assert k == qr.kept.size and list(kept[:k]) == qr.kept.tolist(), (m, n, threshold)
         kept_counts.add(k)
         drops += k < min(m, int(np.count_nonzero(np.any(v[start : start + n], axis=1))))
@@ -293,21 +291,26 @@ def test_the_linear_predictor_over_floats_is_the_array_formula(size):
             assert np.array_equal(got.view(np.int64), expected.view(np.int64))
 
 
-def test_aitken_dot_products_are_those_of_matmul():
+@pytest.mark.parametrize("path", ["plain", "compiled"])
+def test_aitken_dot_products_are_those_of_matmul(path):
     from cosim.acceleration import AitkenRelaxation
 
+    kernel = _compiled() if path == "compiled" else None
     rng = np.random.default_rng(3)
-    for n in (1, 2, 8, 33):
+    for n in (1, 2, 3, 8, 16, 33):
         a = AitkenRelaxation(0.5)
+        a._kernel = kernel
         a.setup(["d"] * n)
         x = rng.standard_normal(n)
         omegas = []
         for _ in range(5):
             r = rng.standard_normal(n) * 1e-3
-            prev, omega = a._previous, a.omega
-            x = a.next_iterate(x, r)
+            prev, omega = a.previous, a.omega
+            x_next = a.next_iterate(x, r)
+            assert np.array_equal(x_next, x + a.omega * r)
+            x = x_next
             if prev is not None:
-                delta = a._previous - prev
+                delta = a.previous - prev
                 expected = -omega * float(prev @ delta) / float(delta @ delta)
                 assert a.omega == expected
                 omegas.append(a.omega)

@@ -1,6 +1,8 @@
-"""IQN-ILS's least-squares update compiled with numba: weigh V, filtered QR, solve, W α, in one call.
+"""The acceleration updates compiled with numba: one call per iteration instead of 5–15 numpy calls.
 
-`update` does what `IQNILS.next_iterate` does after inserting the new columns, with the same
+`aitken` is `AitkenRelaxation.next_iterate` (two dot products by numpy's own ddot). `next_iterate`
+is `IQNILS.next_iterate`: the new column, then `update`, which weighs V, filters and factorises it,
+solves and adds W α with the same
 routines on the same data: LAPACK's dgeqrf/dorgqr/dtrtrs of scipy (scipy.linalg.cython_lapack,
 the library behind scipy.linalg.lapack) and the CBLAS of numpy's own OpenBLAS (dgemv/ddot, as
 `ndarray.dot` calls them: dgemv for a matrix, ddot for one row, a product for 1 × 1, 0 + α w for
@@ -48,11 +50,47 @@ FLAGS = np.array([ord("U"), ord("N"), ord("N")], dtype=np.uint8)  # dtrtrs: uppe
 
 
 @njit(cache=True, nogil=True)
-def next_iterate(x, residual, last, vbuf, wbuf, start, end, new, weights, parameters, kept, flags):
+def _dot(a, b):
+    """a · b as ndarray.dot computes it for vectors: 0 + ddot (numpy's DOUBLE_dot), 0 + a b for one entry."""
+    if a.shape[0] == 1:
+        return 0.0 + a[0] * b[0]
+    return 0.0 + _ddot(a.shape[0], a.ctypes, 1, b.ctypes, 1)
+
+
+@njit(cache=True, nogil=True)
+def aitken(x, residual, weights, previous, state):
+    """x + ω r with Aitken's ω: state = [ω, ω_0, has previous]; `previous` (the last scaled
+    residual w ∘ r) and `state` are updated in place. The operations of `AitkenRelaxation`."""
+    m = x.shape[0]
+    scaled = np.empty(m)
+    for i in range(m):
+        scaled[i] = weights[i] * residual[i]
+    if state[2] == 0.0:
+        state[0] = state[1]
+    else:
+        delta = np.empty(m)
+        for i in range(m):
+            delta[i] = scaled[i] - previous[i]
+        denom = _dot(delta, delta)
+        if denom > 0.0:
+            state[0] = -state[0] * _dot(previous, delta) / denom
+    for i in range(m):
+        previous[i] = scaled[i]
+    state[2] = 1.0
+    omega = state[0]
+    out = np.empty(m)
+    for i in range(m):
+        out[i] = x[i] + omega * residual[i]
+    return out
+
+
+@njit(cache=True, nogil=True)
+def next_iterate(x, residual, last, columns, start, end, new, weights, parameters, kept):
     """`IQNILS.next_iterate` after observing x: the new column, then the update (a new iterate).
 
-    x̃ = x + r; if `new`, Δr = r − last[0] and Δx̃ = x̃ − last[1] go to the row `start` of `vbuf`,
-    `wbuf` (the front: the live columns are rows start..end−1, newest first); last = (r, x̃). With
+    x̃ = x + r; if `new`, Δr = r − last[0] and Δx̃ = x̃ − last[1] go to the row `start` of
+    columns[0] (V) and columns[1] (W) (the front: the live columns are rows start..end−1, newest
+    first); last = (r, x̃). With
     the kept columns, x̃ + W α (`update`); without any, x + ω r (ω = parameters[0], the filter
     threshold parameters[1]). Returns (k, prefix, iterate) as `update` does."""
     m = x.shape[0]
@@ -61,30 +99,25 @@ def next_iterate(x, residual, last, vbuf, wbuf, start, end, new, weights, parame
         x_tilde[i] = x[i] + residual[i]
     if new:
         for i in range(m):
-            vbuf[start, i] = residual[i] - last[0, i]
-            wbuf[start, i] = x_tilde[i] - last[1, i]
+            columns[0, start, i] = residual[i] - last[0, i]
+            columns[1, start, i] = x_tilde[i] - last[1, i]
     for i in range(m):
         last[0, i] = residual[i]
         last[1, i] = x_tilde[i]
-    return _finish(x, residual, x_tilde, vbuf, wbuf, start, end, weights, parameters, kept, flags)
-
-
-@njit(cache=True, nogil=True)
-def _finish(x, residual, x_tilde, vbuf, wbuf, start, end, weights, parameters, kept, flags):
     k, prefix, iterate = 0, False, x_tilde
     if end > start:
         k, prefix, iterate = update(
-            vbuf, wbuf, start, end, weights, residual, x_tilde, parameters[1], kept, flags
+            columns[0], columns[1], start, end, weights, residual, x_tilde, parameters[1], kept
         )
     if k == 0:
-        iterate = np.empty(x.shape[0])
-        for i in range(x.shape[0]):
+        iterate = np.empty(m)
+        for i in range(m):
             iterate[i] = x[i] + parameters[0] * residual[i]
     return k, prefix, iterate
 
 
 @njit(cache=True, nogil=True)
-def update(vbuf, wbuf, start, end, weights, residual, x_tilde, threshold, kept, flags):
+def update(vbuf, wbuf, start, end, weights, residual, x_tilde, threshold, kept):
     """x̃ + W[:, kept] α with α = argmin |Ṽ[:, kept] α + w ∘ r| (Ṽ = diag(w) V, the QR2 filter).
 
     V, W are the rows start:end of `vbuf`, `wbuf` (newest first). Returns (k, prefix, iterate):
@@ -151,6 +184,7 @@ def update(vbuf, wbuf, start, end, weights, residual, x_tilde, threshold, kept, 
     else:
         _dgemv(ROW_MAJOR, NO_TRANS, k, m, 1.0, a.ctypes, m, rhs.ctypes, 1, 0.0, alpha.ctypes, 1)
     ints[1], ints[5] = k, 1
+    flags = FLAGS
     _dtrtrs(flags[0:].ctypes, flags[1:].ctypes, flags[2:].ctypes, ints[1:].ctypes, ints[5:].ctypes,
             r.ctypes, ints[1:].ctypes, alpha.ctypes, ints[1:].ctypes, ints[4:].ctypes)  # fmt: skip
     if ints[4] != 0:
