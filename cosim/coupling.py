@@ -431,14 +431,14 @@ class Sweep:
         Entries that a stage does not need are None. The copies and the arithmetic are exactly
         those of the stage's fields (`_Stage`); only the Python around them is less.
         """
-        whole_x = slice(0, self.g.size)
+        size = self.g.size
         plan: list[tuple] = []
         for e in self._stages:
             x_copy = None
             if e.send is not None and e.from_x:
                 x_idx: Index | None = e.x_idx
                 # x[whole slice] is x itself: give the array, not a view of it
-                if isinstance(x_idx, slice) and x_idx == whole_x:
+                if isinstance(x_idx, slice) and x_idx.indices(size) == (0, size, 1):
                     x_idx = None
                 # the whole x into a slice of the buffer: through a view made once
                 x_copy = (
