@@ -24,15 +24,13 @@ class Extrapolation:
         if kind not in ORDERS:
             raise ConfigurationError(f"extrapolation must be one of {sorted(ORDERS)}, got {kind!r}")
         self.kind = kind
-        self._history: deque[tuple[float, np.ndarray]] = deque(maxlen=ORDERS[kind] + 1)
-        self._listed: deque[list[float]] = deque(maxlen=2)  # the last values as floats (few values only)
+        # (time, values): a few values as Python floats (fewer numpy calls), more as an array
+        self._history: deque[tuple[float, np.ndarray | list[float]]] = deque(maxlen=ORDERS[kind] + 1)
 
     def push(self, time: float, values: np.ndarray) -> None:
         """Record the accepted values at `time` (end of an accepted step)."""
-        kept = np.array(values, dtype=float)
-        self._history.append((time, kept))
-        if kept.size <= SMALL:
-            self._listed.append(kept.tolist())
+        values = np.asarray(values, dtype=float)
+        self._history.append((time, values.tolist() if values.size <= SMALL else values.copy()))
 
     def predict(self, time: float) -> np.ndarray:
         """Predicted values at `time` (a new array)."""
@@ -40,10 +38,9 @@ class Extrapolation:
             raise ConfigurationError("no accepted values to extrapolate from; initialize the master first")
         t1, v1 = self._history[-1]
         if len(self._history) < 2:
-            return v1.copy()
+            return np.array(v1, dtype=float)
         t0, v0 = self._history[-2]
         factor = (time - t1) / (t1 - t0)
-        if v1.size <= SMALL:  # the same IEEE operations, entry by entry: a + (a - b) * factor
-            last, before = self._listed[-1], self._listed[-2]
-            return np.array([a + (a - b) * factor for a, b in zip(last, before)])
+        if isinstance(v1, list):  # the same IEEE operations, entry by entry: a + (a - b) * factor
+            return np.array([a + (a - b) * factor for a, b in zip(v1, v0)])
         return v1 + (v1 - v0) * factor

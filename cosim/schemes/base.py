@@ -213,7 +213,8 @@ class CouplingScheme(ABC):
             if (ok and iterations >= least) or iterations >= most:
                 break
             x = next_iterate(x, g - x)
-        stats = self._outcome(step_index, t_end, iterations, residual, compat, ok, f"step {step_index}")
+        what = "" if ok else f"step {step_index}"  # named only where a message needs it
+        stats = self._outcome(step_index, t_end, iterations, residual, compat, ok, what)
         self.acceleration.step_converged()
         self.extrapolation.push(t_end, self.sweep.accepted_iterate())
         self._accept_inputs()

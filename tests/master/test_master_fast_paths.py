@@ -280,15 +280,21 @@ def test_the_linear_predictor_over_floats_is_the_array_formula(size):
     times = [0.0, 1e-4, 2e-4, 3.5e-4]
     history = [rng.standard_normal(size) * 10.0 ** rng.integers(-12, 6, size) for _ in times]
     history[1][: size // 2] = -0.0
-    for t, v in zip(times, history):
+    for k, (t, v) in enumerate(zip(times, history)):
         e.push(t, v)
         t_next = t + 1.5e-4
-        if len(e._history) == 2:
-            (t0, v0), (t1, v1) = e._history
+        if k == 0:  # one value: itself (a copy)
+            expected = v.copy()
+        else:
+            (t0, v0), (t1, v1) = (times[k - 1], history[k - 1]), (t, v)
             expected = v1 + (v1 - v0) * ((t_next - t1) / (t1 - t0))  # the formula on arrays
-            got = e.predict(t_next)
-            assert got.dtype == np.float64 and got.shape == (size,)
-            assert np.array_equal(got.view(np.int64), expected.view(np.int64))
+        got = e.predict(t_next)
+        assert got.dtype == np.float64 and got.shape == (size,) and got is not v
+        assert np.array_equal(got.view(np.int64), expected.view(np.int64))
+        saved = v.copy()
+        v[:] = 7.0  # the history holds its own copy of the pushed values
+        assert np.array_equal(e.predict(t_next).view(np.int64), expected.view(np.int64))
+        v[:] = saved
 
 
 @pytest.mark.parametrize("path", ["plain", "compiled"])
