@@ -398,3 +398,18 @@ def test_the_residual_norm_of_a_difference_is_that_of_the_formed_residual(size, 
             g[:] = x  # exact convergence (0/0 where atol = 0)
         expected, got = norm(g - x, g), norm.of_difference(g, x)
         assert got == expected or (math.isnan(got) and math.isnan(expected)), (trial, got, expected)
+
+
+def test_cosim_master_kernel_chooses_the_path(monkeypatch):
+    from cosim.acceleration import AitkenRelaxation, compiled
+    from cosim.errors import ConfigurationError
+
+    monkeypatch.setattr(compiled, "_kernels", {})
+    monkeypatch.setenv(compiled.ENV, "numpy")
+    assert compiled.kernels() is None and IQNILS()._kernel is None and AitkenRelaxation()._kernel is None
+    monkeypatch.setenv(compiled.ENV, "fast")
+    with pytest.raises(ConfigurationError, match="COSIM_MASTER_KERNEL"):
+        IQNILS()
+    pytest.importorskip("numba")
+    monkeypatch.setenv(compiled.ENV, "numba")
+    assert compiled.kernels() is _compiled() and IQNILS()._kernel is _compiled()
