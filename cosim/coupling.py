@@ -22,6 +22,8 @@ from cosim.fmu import FmuInstance, VariableGroup
 __all__ = ["Connection", "SignalSource", "CouplingGraph", "InstancePorts", "Sweep", "InputTiming"]
 
 TARGET_CAUSALITIES = ("input", "parameter")
+_NO_SIGNALS = np.empty(0)
+_NO_SIGNALS.flags.writeable = False
 SOURCE_CAUSALITIES = ("output",)
 
 
@@ -79,7 +81,7 @@ class CouplingGraph:
     def signal_values(self, t: float) -> np.ndarray:
         """Target values of all signal connections at time t (each signal function called once)."""
         if not self.signal_connections:
-            return np.empty(0)
+            return _NO_SIGNALS  # read only (a sweep copies from it)
         values = np.empty(len(self.signal_connections))
         for signal, conn, elements in self._signal_slices:
             values[conn] = signal.evaluate(t)[elements]
