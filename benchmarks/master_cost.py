@@ -14,9 +14,7 @@ than the wall time.
 
     python benchmarks/master_cost.py [TREE ...]   # a cosim source tree per argument (default: this one)
 
-Each tree runs in a subprocess of its own, alternately, `--rounds` times; medians are printed, and
-the fastest 100-step chunk of each (wall time, the stand-ins' fastest chunk subtracted): on a
-machine shared with other jobs that is the figure least disturbed by them.
+Each tree runs in a subprocess of its own, alternately, `--rounds` times; medians are printed.
 """
 
 from __future__ import annotations
@@ -28,7 +26,6 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-CHUNK = 100  # as in the child
 
 CHILD = r"""
 import json, math, sys, time
@@ -116,14 +113,9 @@ options = CouplingOptions(
 master = Master([car, bridge], conns, [], options)
 master.initialize(0.0, 1e-4)
 n = int(sys.argv[2])
-CHUNK = 100  # steps timed together: the fastest chunk is the one least disturbed by other jobs
-chunks = []
 start, cpu = time.perf_counter(), time.process_time()
-for done in range(0, n, CHUNK):
-    before, at = master.statistics.iterations, time.perf_counter()
-    for _ in range(min(CHUNK, n - done)):
-        master.step()
-    chunks.append((time.perf_counter() - at) / (master.statistics.iterations - before))
+for _ in range(n):
+    master.step()
 wall, cpu = time.perf_counter() - start, time.process_time() - cpu
 s = master.summary()
 iterations = int(round(s["mean_iterations"] * n))
@@ -133,18 +125,13 @@ g_br_in = bridge.group(bridge.inputs)
 g_br_out = bridge.group(["contact_w[0]", "contact_w[1]", "m0", "m1", "m2", "m3"])
 o_car, o_br = np.zeros(16), np.zeros(6)
 car.save_state(); bridge.save_state()
-stub_chunks = []
 stub = time.process_time()
-for done in range(0, iterations, 2 * CHUNK):
-    at = time.perf_counter()
-    for _ in range(min(2 * CHUNK, iterations - done)):
-        car.restore_state(); bridge.restore_state()
-        g_car_in.flush(); car.do_step(0.0, 1e-4, True); g_car_out.read_into(o_car)
-        g_br_in.flush(); bridge.do_step(0.0, 1e-4, True); g_br_out.read_into(o_br)
-    stub_chunks.append((time.perf_counter() - at) / min(2 * CHUNK, iterations - done))
+for _ in range(iterations):
+    car.restore_state(); bridge.restore_state()
+    g_car_in.flush(); car.do_step(0.0, 1e-4, True); g_car_out.read_into(o_car)
+    g_br_in.flush(); bridge.do_step(0.0, 1e-4, True); g_br_out.read_into(o_br)
 stub = time.process_time() - stub
 print(json.dumps({"tree": sys.argv[1], "us_per_iteration": 1e6 * (cpu - stub) / iterations,
-                  "fastest_chunk_us_per_iteration": 1e6 * (min(chunks) - min(stub_chunks)),
                   "stub_us_per_iteration": 1e6 * stub / iterations,
                   "wall_us_per_iteration": 1e6 * wall / (s["mean_iterations"] * n),
                   "us_per_step": 1e6 * wall / n, "mean_iterations": s["mean_iterations"],
@@ -179,20 +166,17 @@ def main(argv: list[str] | None = None) -> int:
             runs[tree].append(measure(tree, args.steps, args.acceleration))
     medians = {t: statistics.median(r["us_per_iteration"] for r in rs) for t, rs in runs.items()}
     least = {t: min(r["us_per_iteration"] for r in rs) for t, rs in runs.items()}
-    fastest = {t: min(r["fastest_chunk_us_per_iteration"] for r in rs) for t, rs in runs.items()}
     for tree, rs in runs.items():
         each = ", ".join(format(r["us_per_iteration"], ".1f") for r in rs)
         print(
             f"{tree}: {medians[tree]:.2f} µs per iteration (median of {len(rs)}, least {least[tree]:.2f}; "
-            f"{rs[0]['mean_iterations']:.3f} iterations per step; all: {each}); fastest {CHUNK}-step chunk: "
-            f"{fastest[tree]:.2f} µs per iteration (wall)"
+            f"{rs[0]['mean_iterations']:.3f} iterations per step; all: {each})"
         )
     if len(args.trees) == 2:
         a, b = args.trees
         print(
             f"ratio {b} / {a}: {medians[b] / medians[a]:.3f} (medians), {least[b] / least[a]:.3f} (least: "
-            "the figure a machine shared with other jobs inflates least), "
-            f"{fastest[b] / fastest[a]:.3f} (fastest chunks)"
+            "the figure a machine shared with other jobs inflates least)"
         )
     return 0
 
