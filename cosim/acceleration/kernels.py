@@ -15,6 +15,7 @@ Python around ~15 numpy and LAPACK calls on matrices of 2–40 rows. Loaded by `
 from __future__ import annotations
 
 import ctypes
+import importlib
 import math
 
 import llvmlite.binding as llvm
@@ -24,7 +25,7 @@ from numba.extending import get_cython_function_address
 
 # numpy's CBLAS (ndarray.dot's): the ILP64 OpenBLAS numpy wheels bundle. Another numpy build raises
 # here (AttributeError/OSError), and compiled.py falls back to the plain path.
-_numpy_blas = ctypes.CDLL(np._core._multiarray_umath.__file__)
+_numpy_blas = ctypes.CDLL(importlib.import_module("numpy._core._multiarray_umath").__file__)
 for _name, _symbol in (
     ("cosim_iqn_dgemv", "scipy_cblas_dgemv64_"),
     ("cosim_iqn_ddot", "scipy_cblas_ddot64_"),
