@@ -47,6 +47,18 @@ class RowStore:
         if k == len(self._block) or (k & 15 == 0 and time.monotonic() > self._deadline):
             self.flush()
 
+    def extend(self, rows: np.ndarray) -> None:
+        """Append a block of rows: written to the file, and the file to the OS, at once."""
+        if self._file.closed:
+            return  # as append(): rows after close() go nowhere
+        if self._k:
+            self._file.write(self._block[: self._k].tobytes())
+            self._k = 0
+        self._file.write(np.ascontiguousarray(rows, dtype=DTYPE).reshape(-1, self.width).tobytes())
+        self.rows += len(rows)
+        self._file.flush()
+        self._deadline = time.monotonic() + FLUSH_SECONDS
+
     def flush(self) -> None:
         """Write the rows held in memory to the file (and the file to the OS)."""
         if self._file.closed:

@@ -13,12 +13,15 @@ from __future__ import annotations
 import csv
 import json
 import math
-from collections.abc import Iterable, Mapping, Sequence
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from operator import attrgetter
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from cosim import result_store
 from cosim.coupling import as_index
 from cosim.result_store import RowStore, read_store, write_csv, write_store_index
 
@@ -29,6 +32,7 @@ SUMMARY_JSON = "summary.json"
 RESOLVED_JSON = "scenario.resolved.json"
 RESOLVED_TOML = "scenario.resolved.toml"  # the case as a scenario file: `cosim run` it as is
 NUMBER_FORMAT = "%.17g"  # 17 significant digits round-trip every double (FMPy writes 16, which do not: 0.006000000000000001)
+CHUNK_STEPS = 512  # samples the recorder processes at once (see Recorder)
 STEP_FIELDS = ("step", "time", "iterations", "residual", "compatibility", "rollbacks", "converged")
 
 
@@ -71,6 +75,17 @@ class Extrema:
         self._sum_sq += values * values
         self.count += 1
 
+    def add_rows(self, rows: np.ndarray) -> None:
+        """`add` of every row of a (samples, series) block, to the bit: the squares are summed in
+        row order (a cumulative sum, never numpy's pairwise sum), NaN stays NaN in the maxima."""
+        if not len(rows):
+            return
+        np.maximum(self.max_abs, np.abs(rows).max(axis=0), out=self.max_abs)
+        squares = rows * rows
+        squares[0] += self._sum_sq
+        self._sum_sq[:] = np.add.accumulate(squares, axis=0)[-1]
+        self.count += len(rows)
+
     @property
     def rms(self) -> np.ndarray:
         return np.sqrt(self._sum_sq / self.count) if self.count else np.full_like(self._sum_sq, np.nan)
@@ -92,6 +107,18 @@ class GrowingTable:
             self._blocks.append(np.empty((self.BLOCK, self.width)))
         self._blocks[-1][k] = row
         self.rows += 1
+
+    def extend(self, rows: np.ndarray) -> None:
+        """`append` of every row of a block (copied block by block)."""
+        done = 0
+        while done < len(rows):
+            k = self.rows % self.BLOCK
+            if k == 0:
+                self._blocks.append(np.empty((self.BLOCK, self.width)))
+            take = min(self.BLOCK - k, len(rows) - done)
+            self._blocks[-1][k : k + take] = rows[done : done + take]
+            self.rows += take
+            done += take
 
     def array(self) -> np.ndarray:
         if not self._blocks:
@@ -128,6 +155,23 @@ class ConvergenceTally:
         self.unconverged += not converged
         self.rollbacks += rollbacks
 
+    def add_records(self, records: np.ndarray) -> None:
+        """`add` of every step record (rows of `STEP_FIELDS`), vectorised and equal to the bit: the
+        maxima keep the first of equal values as Python's `max` does, counts stay Python ints."""
+        if not len(records):
+            return
+        iterations, residual, compatibility = records[:, 2], records[:, 3], records[:, 4]
+        self.steps += len(records)
+        self.iterations += int(iterations.sum())
+        self.max_iterations = max(self.max_iterations, int(iterations.max()))
+        numbers = residual[~np.isnan(residual)]
+        self.max_residual = first_max(self.max_residual, numbers)
+        self.finite_residual = self.finite_residual or bool(np.isfinite(numbers).any())
+        self.final_residual = float(residual[-1])
+        self.max_compatibility = first_max(self.max_compatibility, compatibility[np.isfinite(compatibility)])
+        self.unconverged += int((records[:, 6] == 0.0).sum())
+        self.rollbacks += int(records[:, 5].sum())
+
     def summary(self) -> dict[str, Any]:
         if self.steps == 0:
             return {"steps": 0}
@@ -151,6 +195,12 @@ class Recorder:
     decimation); every `decimation`-th step and the last one are written. With a `folder` the
     rows and step records go only to disk (memory does not grow with the steps; `series()` and
     `stats()` read them back); without one they are kept in memory.
+
+    A step costs one copy of each instance's values into a chunk of `chunk` rows and a tuple of
+    its convergence figures; scaling, extrema, decimation, the convergence tally and the
+    `watch`ers (the contact monitor) work on a whole chunk at once, when it is full, at least every
+    `FLUSH_SECONDS` while steps come in (so a killed run loses no more than before), and on
+    `close()` (the run's `finally`).
     """
 
     def __init__(
@@ -160,37 +210,57 @@ class Recorder:
         n_steps: int,
         decimation: int = 1,
         folder: Path | None = None,
+        chunk: int = CHUNK_STEPS,
     ):
         self.columns = list(columns)
         self.decimation = decimation
         self.n_steps = n_steps
-        self._reads = []
+        self._chunk = max(int(chunk), 1)
+        readers, spans, source = [], [], np.zeros(len(self.columns), dtype=np.intp)
+        width = 0
         for name, inst in instances.items():
             cols = [j for j, c in enumerate(self.columns) if c.instance == name]
             if not cols:
                 continue
             variables = list(dict.fromkeys(self.columns[j].variable for j in cols))
             group = inst.group(variables)
-            where = np.array([variables.index(self.columns[j].variable) for j in cols], dtype=np.intp)
-            # read into a buffer of the group's own; index arrays as slices where they step evenly
+            for j in cols:  # where column j sits in a raw row (the groups' values side by side)
+                source[j] = width + variables.index(self.columns[j].variable)
             read_into = getattr(group, "read_into", None)  # a FmuInstance's group; stand-ins may only get()
             if read_into is None:
                 read_into = lambda out, group=group: out.__setitem__(slice(None), group.get())
-            self._reads.append((read_into, np.zeros(len(variables)), as_index(cols), as_index(where)))
+            readers.append(read_into)
+            spans.append((width, width + len(variables)))
+            width += len(variables)
+        unread = [j for j, c in enumerate(self.columns) if c.instance not in instances]
+        source[unread] = width  # a column of an instance not given reads a zero
+        self._raw = np.zeros((self._chunk, width + 1))
+        # the views each step reads into, made once: a step allocates no array
+        self._targets = [
+            [(read, self._raw[i, a:b]) for read, (a, b) in zip(readers, spans)] for i in range(self._chunk)
+        ]
+        self._source = as_index(source)
         self._scale = np.array([c.scale for c in self.columns], dtype=float)
         self._unscaled = bool(np.all(self._scale == 1.0))  # x * 1.0 is x: only the offset is added
         self._offset = np.array([c.offset for c in self.columns], dtype=float)
         self._written = np.array([j for j, c in enumerate(self.columns) if c.write], dtype=np.intp)
-        self._all_written = len(self._written) == len(self.columns)  # then a row is `current` as it is
+        self._all_written = len(self._written) == len(self.columns)  # then a row is the sample as it is
         self.names = [self.columns[j].name for j in self._written]
         self.units = {"time": "s", **{self.columns[j].name: self.columns[j].unit for j in self._written}}
-        self.rows = 0
-        self.extrema = Extrema(len(self.columns))
-        self.convergence = ConvergenceTally()
+        self._rows = 0  # rows written (decimated), not counting the chunk in memory
+        self._extrema = Extrema(len(self.columns))
+        self._convergence = ConvergenceTally()
         self._index = {c.name: j for j, c in enumerate(self.columns)}
         self._positions: dict[tuple[str, ...], np.ndarray] = {}  # see values()
-        self._current = np.zeros(len(self.columns))
-        self._row = np.zeros(1 + len(self._written))  # time, written columns
+        self._current = np.zeros(len(self.columns))  # the last sample of the last chunk processed
+        self._times = np.zeros(self._chunk)
+        self._step_of = np.zeros(self._chunk, dtype=np.int64)
+        self._n = 0  # samples in the chunk
+        self._records: list[tuple] = [()] * self._chunk  # step records in the chunk
+        self._m = 0
+        self._record_of = attrgetter("step", "time", "iterations", "residual", "compatibility", "rollbacks")
+        self._deadline = time.monotonic() + result_store.FLUSH_SECONDS
+        self._watchers: list[Callable[[np.ndarray, np.ndarray, np.ndarray], None]] = []
         self.steps = 0
         self.folder = Path(folder) if folder else None
         self._store: RowStore | None = None
@@ -198,7 +268,7 @@ class Recorder:
         self._rows_kept: GrowingTable | None = None
         self._steps_kept: GrowingTable | None = None
         self._closed = False
-        # where rows go (both take append(row)): the tables in memory, or the file stores
+        # where rows go (both take extend(rows)): the tables in memory, or the file stores
         self._row_sink: RowStore | GrowingTable
         self._step_sink: RowStore | GrowingTable
         if not self.folder:
@@ -215,42 +285,97 @@ class Recorder:
 
     def sample(self, step: int, t: float) -> None:
         """Read every column at the end of step `step` (0 = the initial state at t0)."""
-        current = self._current
-        for read_into, buffer, cols, where in self._reads:
-            read_into(buffer)
-            current[cols] = buffer[where]
-        if not self._unscaled:
-            current *= self._scale
-        current += self._offset  # always: -0.0 + 0.0 is +0.0, as the rows have always had it
-        self.extrema.add(current)
-        if step % self.decimation == 0 or step == self.n_steps:
-            row = self._row
-            row[0] = t
-            row[1:] = current if self._all_written else current[self._written]
-            self.rows += 1
-            self._row_sink.append(row)
+        n = self._n
+        for read_into, out in self._targets[n]:
+            read_into(out)
+        self._times[n] = t
+        self._step_of[n] = step
+        self._n = n = n + 1
+        if n == self._chunk or (n & 15 == 0 and time.monotonic() > self._deadline):
+            self.flush()
 
     def log_step(self, stats: Any) -> None:
         """Record one accepted step's convergence figures (a master `StepStats`)."""
-        converged = bool(stats.converged)
-        record = (
-            stats.step,
-            stats.time,
-            stats.iterations,
-            stats.residual,
-            stats.compatibility,
-            stats.rollbacks,
-            float(converged),
-        )
-        self.convergence.add(
-            stats.iterations, stats.residual, stats.compatibility, stats.rollbacks, converged
-        )
+        m = self._m
+        self._records[m] = (*self._record_of(stats), bool(stats.converged))
         self.steps += 1
-        self._step_sink.append(record)
+        self._m = m = m + 1
+        if m == self._chunk:
+            self.flush()
+
+    def watch(self, watcher: Callable[[np.ndarray, np.ndarray, np.ndarray], None]) -> None:
+        """Call `watcher(steps, times, values)` with every chunk of samples (values: one row per
+        sample, one column per result column, scaled, in the order of `columns`)."""
+        self._watchers.append(watcher)
+
+    def column_positions(self, names: Sequence[str]) -> np.ndarray:
+        """Where columns sit in the rows a watcher gets."""
+        return np.array([self._index[n] for n in names], dtype=np.intp)
+
+    def flush(self) -> None:
+        """Process the chunk in memory: extrema and tally, rows and records to their sinks, watchers."""
+        self._deadline = time.monotonic() + result_store.FLUSH_SECONDS
+        m, self._m = self._m, 0
+        if m:
+            records = np.array(self._records[:m], dtype=float).reshape(m, len(STEP_FIELDS))
+            self._step_sink.extend(records)
+            self._convergence.add_records(records)
+        n, self._n = self._n, 0
+        if not n:
+            return
+        values = self._scaled(self._raw[:n])
+        self._extrema.add_rows(values)
+        self._current[:] = values[-1]
+        steps, times = self._step_of[:n].copy(), self._times[:n].copy()
+        keep = (
+            slice(None) if self.decimation == 1 else (steps % self.decimation == 0) | (steps == self.n_steps)
+        )
+        kept = values[keep]
+        rows = np.empty((len(kept), 1 + len(self._written)))
+        rows[:, 0] = times[keep]
+        rows[:, 1:] = kept if self._all_written else kept[:, self._written]
+        self._row_sink.extend(rows)
+        self._rows += len(rows)
+        for watcher in self._watchers:
+            watcher(steps, times, values)
+
+    def _scaled(self, raw: np.ndarray) -> np.ndarray:
+        """Result values from raw reads (a new array): the same operations as ever, x * scale + offset."""
+        values = raw[:, self._source]
+        if isinstance(self._source, slice):
+            values = values.copy()
+        if not self._unscaled:
+            values *= self._scale
+        values += self._offset  # always: -0.0 + 0.0 is +0.0, as the rows have always had it
+        return values
+
+    @property
+    def rows(self) -> int:
+        """Rows written so far (decimated), the chunk in memory included."""
+        steps = self._step_of[: self._n]
+        if self.decimation == 1:
+            return self._rows + len(steps)
+        return self._rows + int(((steps % self.decimation == 0) | (steps == self.n_steps)).sum())
+
+    @property
+    def extrema(self) -> Extrema:
+        self.flush()
+        return self._extrema
+
+    @property
+    def convergence(self) -> ConvergenceTally:
+        self.flush()
+        return self._convergence
+
+    def _latest(self) -> np.ndarray:
+        """The last sample's values (every column)."""
+        if self._n:
+            return self._scaled(self._raw[self._n - 1 : self._n])[0]
+        return self._current
 
     def value(self, name: str) -> float:
         """The current (last sampled) value of a column, written or summary-only."""
-        return float(self._current[self._index[name]])
+        return float(self._latest()[self._index[name]])
 
     def values(self, names: Sequence[str]) -> list[float]:
         """The current values of several columns (their positions looked up once per list of names)."""
@@ -258,25 +383,32 @@ class Recorder:
         where = self._positions.get(key)
         if where is None:
             where = self._positions[key] = np.array([self._index[n] for n in key], dtype=np.intp)
-        return self._current[where].tolist()
+        return self._latest()[where].tolist()
 
     def extremum(self, name: str) -> dict[str, float]:
         j = self._index[name]
-        return {"max_abs": float(self.extrema.max_abs[j]), "rms": float(self.extrema.rms[j])}
+        extrema = self.extrema
+        return {"max_abs": float(extrema.max_abs[j]), "rms": float(extrema.rms[j])}
 
     def close(self, csv: bool = True) -> None:
-        """Flush and close the store; with `csv`, write results.csv and steps.csv from it (once)."""
-        if self._closed or self._store is None or self._steps_store is None:
+        """Process the last chunk; flush and close the store; with `csv`, write results.csv and
+        steps.csv from it (once)."""
+        if self._closed:
             return
-        self._closed = True
-        self._store.close()
-        self._steps_store.close()
-        if csv and self.folder is not None:
-            write_csv(self.folder / RESULTS_CSV, self._store.names, self._store.read())
-            write_csv(self.folder / STEPS_CSV, self._steps_store.names, self._steps_store.read())
+        try:
+            self.flush()
+        finally:
+            if self._store is not None and self._steps_store is not None:
+                self._closed = True
+                self._store.close()
+                self._steps_store.close()
+                if csv and self.folder is not None:
+                    write_csv(self.folder / RESULTS_CSV, self._store.names, self._store.read())
+                    write_csv(self.folder / STEPS_CSV, self._steps_store.names, self._steps_store.read())
 
     def _table(self) -> np.ndarray:
         """The recorded rows (time first): kept in memory, or read back from the store."""
+        self.flush()
         if self._rows_kept is not None:
             return self._rows_kept.array()
         assert self._store is not None
@@ -291,6 +423,7 @@ class Recorder:
         return {n: table[:, k + 1].copy() for k, n in enumerate(self.names)}
 
     def stats(self) -> dict[str, np.ndarray]:
+        self.flush()
         if self._steps_kept is not None:
             table = self._steps_kept.array()
         else:
@@ -305,6 +438,23 @@ class Recorder:
         table = self._table()
         series = {n: table[:, k + 1].copy() for k, n in enumerate(self.names)}
         return Results(table[:, 0].copy(), series, self.units, self.stats(), summary, None, name, label)
+
+
+def first_max(current: Any, values: np.ndarray) -> Any:
+    """Python's running `max(current, v)` over NaN-free `values`, vectorised: the first of equal
+    values wins (so -0.0 stays -0.0 before a 0.0), and `current` if no value exceeds it."""
+    if not values.size:
+        return current
+    top = values.max()
+    return float(values[np.argmax(values == top)]) if top > current else current
+
+
+def first_min(current: Any, values: np.ndarray) -> Any:
+    """Python's running `min(current, v)` over NaN-free `values` (see `first_max`)."""
+    if not values.size:
+        return current
+    low = values.min()
+    return float(values[np.argmax(values == low)]) if low < current else current
 
 
 def step_arrays(columns: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
