@@ -195,17 +195,16 @@ def run_case(doc: ScenarioDocument, case: ScenarioCase, folder: Path | None, bar
         recorder = Recorder(
             plan.columns, {i.name: i for i in instances}, s.n_steps, s.output.decimation, folder
         )
+        contact.follow(recorder)  # fed the recorder's samples a chunk at a time
         stop.raise_if_requested(" before the first step")
         master.initialize(start_time=s.simulation.start_time, step_size=s.simulation.dt)
         _check_startup(plan, instances, summary)
         recorder.sample(0, s.simulation.start_time)
-        contact.sample(0, s.simulation.start_time, recorder.values)
         for k in range(1, s.n_steps + 1):
             stop.raise_if_requested(f" at t = {master.time:.6g} s, after {k - 1} step(s)")
             stats = master.step()
             recorder.log_step(stats)
             recorder.sample(k, master.time)
-            contact.sample(k, master.time, recorder.values)
             if task is not None and (k % every == 0 or k == s.n_steps):
                 bar.update(task, completed=k)
         summary["status"] = "completed"
