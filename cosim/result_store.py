@@ -113,9 +113,9 @@ def read_store(folder: Path, table: str) -> tuple[list[str], np.ndarray] | None:
 
 def write_csv(path: Path, names: Sequence[str], rows: np.ndarray, chunk: int = 4096) -> None:
     """The FMPy layout: quoted header of names, then `%.17g` values (written in chunks of rows)."""
-    line = ",".join([NUMBER_FORMAT] * len(names))
+    line = ",".join([NUMBER_FORMAT] * len(names)) + "\n"
     with open(path, "w", encoding="utf-8", newline="") as f:
         f.write(",".join(f'"{n}"' for n in names) + "\n")
         for start in range(0, len(rows), chunk):
-            block = rows[start : start + chunk].tolist()
-            f.write("".join(line % tuple(row) + "\n" for row in block))
+            block = rows[start : start + chunk]
+            f.write((line * len(block)) % tuple(block.ravel().tolist()))  # one format per chunk

@@ -15,6 +15,7 @@ import json
 import math
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from itertools import chain
 from operator import attrgetter
 from pathlib import Path
 from typing import Any
@@ -317,7 +318,9 @@ class Recorder:
         self._deadline = time.monotonic() + result_store.FLUSH_SECONDS
         m, self._m = self._m, 0
         if m:
-            records = np.array(self._records[:m], dtype=float).reshape(m, len(STEP_FIELDS))
+            width = len(STEP_FIELDS)
+            flat = chain.from_iterable(self._records[:m])
+            records = np.fromiter(flat, dtype=float, count=m * width).reshape(m, width)
             self._step_sink.extend(records)
             self._convergence.add_records(records)
         n, self._n = self._n, 0
