@@ -135,11 +135,16 @@ def main(argv: list[str] | None = None) -> int:
             for tree in args.trees:
                 runs[tree].append(measure(tree, system, steps))
         med = {
-            t: {k: statistics.median(r[k] for r in rs) for k in ("us_per_step", "end_us_per_step", "total_us_per_step")}
+            t: {
+                k: statistics.median(r[k] for r in rs)
+                for k in ("us_per_step", "end_us_per_step", "total_us_per_step")
+            }
             for t, rs in runs.items()
         }
         first = runs[args.trees[0]][0]
-        print(f"{system}: {steps} steps, {first['columns']} columns, {first['wheels']} wheels, {first['impulses']} impulses")
+        print(
+            f"{system}: {steps} steps, {first['columns']} columns, {first['wheels']} wheels, {first['impulses']} impulses"
+        )
         for tree, m in med.items():
             print(
                 f"  {tree}: {m['us_per_step']:.2f} µs per step in the loop + {m['end_us_per_step']:.2f} at the end "
