@@ -254,12 +254,12 @@ class Recorder:
         self._index = {c.name: j for j, c in enumerate(self.columns)}
         self._positions: dict[tuple[str, ...], np.ndarray] = {}  # see values()
         self._current = np.zeros(len(self.columns))  # the last sample of the last chunk processed
-        self._times = np.zeros(self._chunk)
-        self._step_of = np.zeros(self._chunk, dtype=np.int64)
+        self._times: list[float] = [0.0] * self._chunk  # lists: a step stores a reference, no numpy call
+        self._step_of: list[int] = [0] * self._chunk
         self._n = 0  # samples in the chunk
         self._records: list[tuple] = [()] * self._chunk  # step records in the chunk
         self._m = 0
-        self._record_of = attrgetter("step", "time", "iterations", "residual", "compatibility", "rollbacks")
+        self._record_of = attrgetter(*STEP_FIELDS)
         self._deadline = time.monotonic() + result_store.FLUSH_SECONDS
         self._watchers: list[Callable[[np.ndarray, np.ndarray, np.ndarray], None]] = []
         self.steps = 0
@@ -298,7 +298,7 @@ class Recorder:
     def log_step(self, stats: Any) -> None:
         """Record one accepted step's convergence figures (a master `StepStats`)."""
         m = self._m
-        self._records[m] = (*self._record_of(stats), bool(stats.converged))
+        self._records[m] = self._record_of(stats)
         self.steps += 1
         self._m = m = m + 1
         if m == self._chunk:
@@ -321,6 +321,7 @@ class Recorder:
             width = len(STEP_FIELDS)
             flat = chain.from_iterable(self._records[:m])
             records = np.fromiter(flat, dtype=float, count=m * width).reshape(m, width)
+            records[:, -1] = records[:, -1] != 0.0  # converged: float(bool(x)), as ever
             self._step_sink.extend(records)
             self._convergence.add_records(records)
         n, self._n = self._n, 0
@@ -329,7 +330,8 @@ class Recorder:
         values = self._scaled(self._raw[:n])
         self._extrema.add_rows(values)
         self._current[:] = values[-1]
-        steps, times = self._step_of[:n].copy(), self._times[:n].copy()
+        steps = np.fromiter(self._step_of[:n], dtype=np.int64, count=n)
+        times = np.fromiter(self._times[:n], dtype=float, count=n)
         keep = (
             slice(None) if self.decimation == 1 else (steps % self.decimation == 0) | (steps == self.n_steps)
         )
@@ -355,9 +357,9 @@ class Recorder:
     @property
     def rows(self) -> int:
         """Rows written so far (decimated), the chunk in memory included."""
-        steps = self._step_of[: self._n]
         if self.decimation == 1:
-            return self._rows + len(steps)
+            return self._rows + self._n
+        steps = np.array(self._step_of[: self._n], dtype=np.int64)
         return self._rows + int(((steps % self.decimation == 0) | (steps == self.n_steps)).sum())
 
     @property
