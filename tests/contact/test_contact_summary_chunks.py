@@ -406,3 +406,20 @@ def test_time_out_of_contact_is_the_running_sum_of_steps(count):
         total += DT
     assert repeated_sum(DT, count) == total
     assert repeated_sum(DT, count, block=7) == total
+
+
+def test_current_values_mid_chunk_are_the_last_sample(plan):
+    # value()/values() read the last sample, whether its chunk has been processed or not
+    table = synthetic(plan, 40, seed=2)
+    source = Source(table)
+    instances = {name: TableInstance(name, plan, source) for name in {c.instance for c in plan.columns}}
+    recorder = Recorder(plan.columns, instances, 40, 1, None, chunk=16)
+    scale = np.array([c.scale for c in plan.columns])
+    offset = np.array([c.offset for c in plan.columns])
+    names = [c.name for c in plan.columns]
+    for k in range(41):
+        source.k = k
+        recorder.sample(k, k * DT)
+        want = table[k] * scale + offset
+        assert np.array_equal(bits(recorder.values(names)), bits(want)), k
+        assert bits([recorder.value(names[3])]) == bits([want[3]])
