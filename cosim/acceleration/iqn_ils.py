@@ -7,7 +7,9 @@ the preconditioned V (see scaling.py: each quantity weighed by its norm in the p
 Columns of the last `reuse` accepted steps are appended after the current step's columns, which
 lets a step start with a quasi-Newton update. The columns live as rows of two buffers
 (`DifferenceColumns`): V and W are views, so a call stacks nothing. Without any column (the very first iteration), the
-update is a constant relaxation by `initial_relaxation`.
+update is a constant relaxation by `initial_relaxation`. The least-squares update runs in one
+compiled call where numba is available (`kernels.py`, the same LAPACK/BLAS routines on the same
+data: the same bits), else through `qr_filter` (`compiled.py` chooses).
 """
 
 from __future__ import annotations
@@ -17,7 +19,8 @@ from collections import deque
 import numpy as np
 
 from cosim.acceleration.base import Acceleration
-from cosim.acceleration.qr_filter import FilteredQR, qr_filter
+from cosim.acceleration.compiled import kernels
+from cosim.acceleration.qr_filter import qr_filter
 from cosim.errors import ConfigurationError
 
 
@@ -31,7 +34,8 @@ class DifferenceColumns:
 
     def __init__(self, reuse: int):
         self.reuse = reuse
-        self._v = self._w = np.empty((0, 0))
+        self._vw = np.empty((2, 0, 0))  # V's columns as the rows of _vw[0], W's of _vw[1]
+        self._v, self._w = self._vw
         self._start = self._end = 0
         self._current = 0  # columns of the current step
         self._past: deque[int] = deque()  # columns of each reused step, oldest first
@@ -39,16 +43,13 @@ class DifferenceColumns:
     def __len__(self) -> int:
         return self._end - self._start
 
-    def insert(
-        self, residual: np.ndarray, last_r: np.ndarray, x_tilde: np.ndarray, last_xt: np.ndarray
-    ) -> None:
-        """Put Δr = residual − last_r and Δx̃ = x_tilde − last_xt in front (computed into the buffers)."""
+    def claim(self, m: int) -> int:
+        """The row in front for a new column of m entries (the caller fills it in both buffers)."""
         if self._start == 0:
-            self._make_room(residual.size)
+            self._make_room(m)
         self._start -= 1
-        np.subtract(residual, last_r, out=self._v[self._start])
-        np.subtract(x_tilde, last_xt, out=self._w[self._start])
         self._current += 1
+        return self._start
 
     def step_converged(self) -> None:
         """This step's columns become reused ones (if any); the oldest step beyond `reuse` leaves."""
@@ -75,11 +76,11 @@ class DifferenceColumns:
     def _make_room(self, m: int) -> None:
         live = self._end - self._start
         capacity = max(2 * (live + 1), 16)
-        v, w = np.empty((capacity, m)), np.empty((capacity, m))
+        vw = np.empty((2, capacity, m))
         if live:
-            v[capacity - live :] = self._v[self._start : self._end]
-            w[capacity - live :] = self._w[self._start : self._end]
-        self._v, self._w = v, w
+            vw[:, capacity - live :] = self._vw[:, self._start : self._end]
+        self._vw = vw
+        self._v, self._w = vw
         self._start, self._end = capacity - live, capacity
 
 
@@ -100,25 +101,48 @@ class IQNILS(Acceleration):
         self.reuse = reuse
         self.filter_threshold = filter_threshold
         self._columns = DifferenceColumns(reuse)
-        self._last_r: np.ndarray | None = None
-        self._last_xt: np.ndarray | None = None
-        self.last_qr: FilteredQR | None = None
+        self._last = np.empty((2, 0))  # r and x̃ = x + r of the step's last iteration, while _has_last
+        self._has_last = False
+        self.last_prefix = False  # the last filter kept the first k columns, 0..k-1
+        self._last_kept: np.ndarray | None = None  # ... or these, the first _last_k entries
+        self._last_k = 0
         self._neg_weights: np.ndarray | None = None  # -weights, while the weights stay (one step)
+        self._kernel = kernels()  # None: the plain path
+        self._kept = np.empty(0, dtype=np.intp)  # the kernel's list of kept columns
+        self._relaxation = np.array([initial_relaxation, filter_threshold])  # the kernel's parameters
 
     def next_iterate(self, x: np.ndarray, residual: np.ndarray) -> np.ndarray:
         self._observe(x)
-        x_tilde = x + residual  # a new array, never handed out: kept without a copy
         columns = self._columns
-        if self._last_r is not None and self._last_xt is not None:  # set together
-            columns.insert(residual, self._last_r, x_tilde, self._last_xt)
-        self._last_r, self._last_xt = residual.copy(), x_tilde
-        n = len(columns)
-        if not n:
+        new = self._has_last  # a new column Δr, Δx̃ from the step's previous iteration, in front
+        row = columns.claim(x.size) if new else -1
+        self._has_last = True
+        if self._last.shape[1] != x.size:
+            self._last = np.empty((2, x.size))
+        kernel = self._kernel
+        if kernel is not None:
+            if self._kept.size < len(columns):
+                self._kept = np.empty(2 * len(columns), dtype=np.intp)
+            k, prefix, iterate = kernel.next_iterate(
+                x, residual, self._last, columns._vw, columns._start, columns._end, new,
+                self.scaling.weights, self._relaxation, self._kept,
+            )  # fmt: skip
+            if k < 0:
+                raise np.linalg.LinAlgError(f"IQN-ILS least squares failed (LAPACK info {-k})")
+            self._last_kept, self._last_k, self.last_prefix = self._kept, k, prefix
+            return iterate
+        last_r, last_xt = self._last
+        x_tilde = x + residual
+        if new:
+            np.subtract(residual, last_r, out=columns._v[row])
+            np.subtract(x_tilde, last_xt, out=columns._w[row])
+        last_r[:], last_xt[:] = residual, x_tilde
+        if not len(columns):
             return x + self.initial_relaxation * residual
         weights = self.scaling.weights
         v = columns.v() * weights[:, None]  # (m × columns)
         qr = qr_filter(v, self.filter_threshold)
-        self.last_qr = qr
+        self._last_kept, self._last_k, self.last_prefix = qr.kept, qr.kept.size, qr.prefix
         k = qr.kept.size
         if k == 0:
             return x + self.initial_relaxation * residual
@@ -136,8 +160,13 @@ class IQNILS(Acceleration):
     def step_converged(self) -> None:
         super().step_converged()
         self._columns.step_converged()  # this step's columns become reused ones
-        self._last_r = self._last_xt = None
+        self._has_last = False
         self._neg_weights = None  # the scaling has new weights
+
+    @property
+    def last_kept(self) -> np.ndarray | None:
+        """The columns the last least-squares update kept (positions among the live ones, newest 0)."""
+        return None if self._last_kept is None else self._last_kept[: self._last_k].copy()
 
     @property
     def columns(self) -> int:
