@@ -47,6 +47,18 @@ class RowStore:
         if k == len(self._block) or (k & 15 == 0 and time.monotonic() > self._deadline):
             self.flush()
 
+    def extend(self, rows: np.ndarray) -> None:
+        """Append a block of rows: written to the file, and the file to the OS, at once."""
+        if self._file.closed:
+            return  # as append(): rows after close() go nowhere
+        if self._k:
+            self._file.write(self._block[: self._k].tobytes())
+            self._k = 0
+        self._file.write(np.ascontiguousarray(rows, dtype=DTYPE).reshape(-1, self.width).tobytes())
+        self.rows += len(rows)
+        self._file.flush()
+        self._deadline = time.monotonic() + FLUSH_SECONDS
+
     def flush(self) -> None:
         """Write the rows held in memory to the file (and the file to the OS)."""
         if self._file.closed:
@@ -101,9 +113,9 @@ def read_store(folder: Path, table: str) -> tuple[list[str], np.ndarray] | None:
 
 def write_csv(path: Path, names: Sequence[str], rows: np.ndarray, chunk: int = 4096) -> None:
     """The FMPy layout: quoted header of names, then `%.17g` values (written in chunks of rows)."""
-    line = ",".join([NUMBER_FORMAT] * len(names))
+    line = ",".join([NUMBER_FORMAT] * len(names)) + "\n"
     with open(path, "w", encoding="utf-8", newline="") as f:
         f.write(",".join(f'"{n}"' for n in names) + "\n")
         for start in range(0, len(rows), chunk):
-            block = rows[start : start + chunk].tolist()
-            f.write("".join(line % tuple(row) + "\n" for row in block))
+            block = rows[start : start + chunk]
+            f.write((line * len(block)) % tuple(block.ravel().tolist()))  # one format per chunk
