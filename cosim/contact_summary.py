@@ -307,20 +307,20 @@ class ContactMonitor:
                 for order, s in enumerate(self.supports, start=1):
                     rows, cols = np.nonzero(valid & (x_before < s) & (s <= x[:, rigid]))
                     for r, c in zip(rows.tolist(), cols.tolist()):
-                        j = int(rigid[c])
-                        w = self.wheels[j]
+                        wheel = int(rigid[c])
+                        w = self.wheels[wheel]
                         found.append(
-                            (j, r, order, "support_crossing", w.kinematics.time_axle_at(w.axle, s), s)
+                            (wheel, r, order, "support_crossing", w.kinematics.time_axle_at(w.axle, s), s)
                         )
             self._x_prev[rigid] = x[-1, rigid]
             self._has_x_prev[rigid] = True
         if landings is not None:
             rows, cols = np.nonzero(landings)
-            for r, j in zip(rows.tolist(), cols.tolist()):
-                xr = float(x[r, j]) if x is not None and self._moving[j] else float("nan")
-                found.append((j, r, 0, "landing", float(times[r]) - 0.5 * self.h, xr))
-        for j, r, _, kind, te, xe in sorted(found, key=lambda e: e[:3]):
-            self.wheels[j].event(kind, te, xe, g0 + r)
+            for r, wheel in zip(rows.tolist(), cols.tolist()):
+                xr = float(x[r, wheel]) if x is not None and self._moving[wheel] else float("nan")
+                found.append((wheel, r, 0, "landing", float(times[r]) - 0.5 * self.h, xr))
+        for wheel, r, _, kind, te, xe in sorted(found, key=lambda e: e[:3]):
+            self.wheels[wheel].event(kind, te, xe, g0 + r)
 
     def _impulses(self, buffer_t: np.ndarray, buffer_f: np.ndarray, start: int, g0: int) -> None:
         """Impulses whose window has passed: each from the ring buffer at the first sample after te + 2 tau."""
