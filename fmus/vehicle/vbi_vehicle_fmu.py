@@ -59,6 +59,7 @@ class VehicleSlave(SlaveBase):
         self._offsets = np.zeros(0)
         self._travel = None
         self._outputs: tuple = ()
+        self._gathers: tuple | None = None  # see _lay_out_gathers
         self._road: tuple = ()  # the views road_w, road_wdot of the axles in use
 
     def _register_interface(self) -> None:
@@ -122,6 +123,25 @@ class VehicleSlave(SlaveBase):
         names = ("contact_force", "wheel_z", "wheel_x", "in_contact", "contact_z", "road_w")
         self._outputs = tuple(self._views[name] for name in names)
         self._road = (self._views["road_w"], self._views["road_wdot"])
+        self._gathers = self._lay_out_gathers(model)
+
+    def _lay_out_gathers(self, model) -> tuple | None:
+        """For a model that keeps its outputs in one buffer (`buffer_rows`): (Real positions,
+        buffer positions) of contact_force, wheel_z and the body motion, with contact_z = wheel_z
+        (every wheel in contact) and without, so that publishing is one indexed copy. None for
+        other models."""
+        rows = getattr(model, "buffer_rows", None)
+        if rows is None:
+            return None
+        rows, slices = rows(), self._slices
+        pairs = [
+            (np.arange(slices[name].start, slices[name].start + len(rows[key])), rows[key])
+            for name, key in (("contact_force", "contact_force"), ("wheel_z", "wheel_z"), ("body_z", "body"))
+        ]
+        without = tuple(np.concatenate(side) for side in zip(*pairs))
+        contact_z = np.arange(slices["contact_z"].start, slices["contact_z"].start + self._n)
+        with_z = (np.concatenate((without[0], contact_z)), np.concatenate((without[1], rows["wheel_z"])))
+        return with_z, without
 
     def _rebuild(self, parameters) -> None:
         self._ensure_model()  # from the restored Reals, Integers, Strings and start time
@@ -144,9 +164,26 @@ class VehicleSlave(SlaveBase):
         self._publish()
 
     def _publish(self) -> None:
-        """Copy the model's outputs into their views of the Real vector (no temporary arrays)."""
+        """Copy the model's outputs into their views of the Real vector: one indexed copy from the
+        model's buffer where it has one (`_lay_out_gathers`), else array by array."""
         model, (force, wheel_z, wheel_x, in_contact, contact_z, road_w) = self._model, self._outputs
         copyto = np.copyto
+        gathers = self._gathers
+        if gathers is not None:
+            buffer = model._buffer
+            if model.all_in_contact:
+                reals, rows = gathers[0]
+                self._reals[reals] = buffer[rows]
+                in_contact.fill(1.0)
+            else:
+                reals, rows = gathers[1]
+                self._reals[reals] = buffer[rows]
+                touch = model.in_contact
+                copyto(in_contact, touch)
+                copyto(contact_z, road_w)  # the road under an airborne wheel,
+                copyto(contact_z, wheel_z, where=touch)  # the wheel in contact
+            np.add(self._offsets, self._travel(self._time), out=wheel_x)
+            return
         copyto(force, model.contact_force)
         z = model.wheel_z
         copyto(wheel_z, z)

@@ -105,7 +105,7 @@ class MultibodyModel(BufferedState):
         self.wheel_z = self._buffer[3 * ny + 6 * n : 3 * ny + 7 * n]
         self._peak = self._buffer[-1:]
         self.contact_force[:] = self.static_load
-        self.in_contact = np.ones(n, dtype=bool)
+        self._set_contact(np.ones(n, dtype=bool))
         self._x = self._buffer[: 3 * ny]  # rows y, ẏ, ÿ as one vector (step_matrices)
         self._all_rigid = bool(rigid.all()) and isinstance(self._prescribed, slice)
         self._wheel_index = _index(wheel)
@@ -187,7 +187,7 @@ class MultibodyModel(BufferedState):
         """Static equilibrium on the road displacements at t0, bodies at rest."""
         road = self.road
         road.start(road_w, road_wdot)
-        self.in_contact[:] = True
+        self._set_contact(np.ones(len(self.in_contact), dtype=bool))
         y, yd, ydd = self._dofs
         self._dofs[:] = 0.0
         free, prescribed = self._free, self._prescribed
@@ -264,7 +264,7 @@ class MultibodyModel(BufferedState):
         if contact is None:
             self._linear_step(h, road_w, road_wdot)
             return
-        if self.in_contact.all():
+        if self.all_in_contact:
             saved = self.get_state()
             self._linear_step(h, road_w, road_wdot)
             if self.contact_force.min() >= 0.0:
@@ -275,7 +275,7 @@ class MultibodyModel(BufferedState):
         dofs = self._dofs
         q, v, a, touch, force = contact.step(h, dofs[0], dofs[1], dofs[2], self.in_contact, road, predicted)
         dofs[0], dofs[1], dofs[2] = q, v, a
-        self.in_contact = touch
+        self._set_contact(touch)
         self.contact_force[:] = force
         self.wheel_z[:] = q[self._wheel]
         self._track_peak()

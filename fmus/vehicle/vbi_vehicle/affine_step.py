@@ -33,13 +33,29 @@ class AffineStep:
         self._inputs = np.zeros(2 * self._n)
         self._road_w, self._road_wdot = self._inputs[: self._n], self._inputs[self._n :]
         self._new = np.empty(self._state.size)  # T s + U u, before it becomes the state
+        self._input_part = np.empty(self._state.size)  # U u
+        self._force = np.empty(self._n)  # F_s + G s+, before it becomes the contact force
+        self._force_part = np.empty(self._n)  # G s+
+        self._static_load, self._contact_force = model.static_load, model.contact_force
         self._rate_input = model.road.source == "input"  # otherwise road_wdot is ignored (may be None)
         self._maps: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def step(self, h: float, road_w, road_wdot) -> None:
         """Advance by h with the road displacement (and rate) under each wheel at t+h."""
+        self.try_step(h, road_w, road_wdot, False)
+
+    def try_step(self, h: float, road_w, road_wdot, compressive: bool) -> bool:
+        """`step`; with `compressive`, only if no contact force would pull (every F+ >= 0, none
+        NaN): otherwise nothing changes and False is returned, so the caller needs no saved state.
+
+        The new state and forces go to buffers first; every product and sum is the one `step`
+        always made (T @ s, U @ u, their sum, F_s + G @ s+), without allocating. `ndarray.dot`
+        with `out` makes the same BLAS call as `@` (dgemv; the same bits, tested) at a third of
+        the cost of `np.matmul` on these small arrays.
+        """
         road = self.model.road
-        h = float(h)
+        if type(h) is not float:
+            h = float(h)
         previous = road._steps
         maps = self._maps.get((h, previous))
         if maps is None:
@@ -48,16 +64,25 @@ class AffineStep:
                 self._maps.clear()
             self._maps[(h, previous)] = maps
         T, U, G = maps
-        s, new = self._state, self._new
-        self._road_w[:] = road_w
+        new, force = self._new, self._force
+        np.copyto(self._road_w, road_w)
         if self._rate_input:
-            self._road_wdot[:] = road_wdot
-        np.matmul(T, s, out=new)  # T @ s, into a buffer
-        new += U @ self._inputs
-        s[:] = new
+            np.copyto(self._road_wdot, road_wdot)
+        T.dot(self._state, out=new)  # T @ s
+        new += U.dot(self._inputs, out=self._input_part)  # + U @ u
+        if not compressive:
+            np.add(self._static_load, G.dot(new, out=self._force_part), out=self._contact_force)
+            np.copyto(self._state, new)
+            road._steps = (h, previous[0] if previous is not None else h)
+            return True
+        np.add(self._static_load, G.dot(new, out=self._force_part), out=force)
+        for value in force.tolist():  # as contact_force.min() >= 0.0, NaN included
+            if not value >= 0.0:
+                return False
+        np.copyto(self._state, new)
+        np.copyto(self._contact_force, force)
         road._steps = (h, previous[0] if previous is not None else h)
-        model = self.model
-        np.add(model.static_load, G @ new, out=model.contact_force)
+        return True
 
     def _identify(self, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """T, U, G of the reference step from the current step-size history (state left unchanged)."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -32,9 +33,9 @@ class PathMotion:
         if self.speed < 0.0:
             raise ValueError(f"speed must be >= 0 (travel is towards +x), got {self.speed}")
 
-    @property
+    @cached_property
     def stop_time(self) -> float:
-        """Time at which the speed reaches zero (inf if it never does)."""
+        """Time at which the speed reaches zero (inf if it never does); computed once (frozen)."""
         if self.acceleration >= 0.0:
             return math.inf
         return self.start_time + self.speed / -self.acceleration

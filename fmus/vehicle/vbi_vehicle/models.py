@@ -92,7 +92,7 @@ class MovingVehicle(BufferedState):
         # every wheel is in contact and no force would pull (linear laws only)
         self._linear_law = params.contact_law == "linear"
         self._contact = ContactStep.of_vehicle(self) if (params.unilateral or not self._linear_law) else None
-        self.in_contact = np.ones(n, dtype=bool)
+        self._set_contact(np.ones(n, dtype=bool))
 
     def _tyre_load(self, with_rate: bool = True) -> np.ndarray:
         """Load of the tyre springs/dampers on the free DOFs: k_t w + c_t w' on tyred wheel rows."""
@@ -111,7 +111,7 @@ class MovingVehicle(BufferedState):
         follow from the equations of motion; massless ones and the road acceleration start at 0.
         """
         self.road.start(road_w, road_wdot)
-        self.in_contact[:] = True
+        self._set_contact(np.ones(self.params.n_axles, dtype=bool))
         nb, nf = self._nb, self._nf
         q, v, a = self._dofs
         self._dofs[:] = 0.0
@@ -141,19 +141,13 @@ class MovingVehicle(BufferedState):
         """
         if self.road.start_pending:
             self._restart(h, road_w)
-        if self._contact is None:
-            if self._affine is None:
-                self._affine = AffineStep(self)
-            self._affine.step(h, road_w, road_wdot)
-            return
-        if self._linear_law and self.in_contact.all():
-            if self._affine is None:
-                self._affine = AffineStep(self)
-            saved = self.get_state()
-            self._affine.step(h, road_w, road_wdot)
-            if self.contact_force.min() >= 0.0:
-                return
-            self.set_state(saved)
+        contact = self._contact
+        if contact is None or (self._linear_law and self.all_in_contact):
+            affine = self._affine
+            if affine is None:
+                affine = self._affine = AffineStep(self)
+            if affine.try_step(h, road_w, road_wdot, contact is not None):
+                return  # bilateral, or every force still compressive
         road = self.road
         predicted = road.w + h * road.wdot + 0.5 * h * h * road.wddot
         road.advance(h, road_w, road_wdot)
@@ -162,7 +156,7 @@ class MovingVehicle(BufferedState):
         q[order], v[order], a[order] = self._dofs
         q, v, a, touch, force = self._contact.step(h, q, v, a, self.in_contact, road, predicted)
         self._dofs[0], self._dofs[1], self._dofs[2] = q[order], v[order], a[order]
-        self.in_contact = touch
+        self._set_contact(touch)
         self.contact_force[:] = force
 
     def reference_step(self, h: float, road_w, road_wdot) -> None:
@@ -223,6 +217,17 @@ class MovingVehicle(BufferedState):
     @property
     def wheel_z(self) -> np.ndarray:
         return self._dofs[0, self._axle_dof]
+
+    def buffer_rows(self) -> dict[str, np.ndarray]:
+        """Where `contact_force`, `wheel_z` and `body` sit in `_buffer` (positions; for one axle
+        only the bounce rows: its pitch is 0), so that a wrapper publishes them by one gather."""
+        nd, n = self._dofs.shape[1], self.params.n_axles
+        body = [0, nd, 2 * nd] + ([1, nd + 1, 2 * nd + 1] if self._nb == 2 else [])
+        return {
+            "contact_force": np.arange(3 * nd + 5 * n, 3 * nd + 6 * n),
+            "wheel_z": np.arange(nd)[self._axle_dof],
+            "body": np.array(body),
+        }
 
     @property
     def body(self) -> np.ndarray:
