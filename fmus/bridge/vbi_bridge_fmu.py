@@ -22,6 +22,7 @@ from vbi_bridge.parameters import (
     MAX_SUPPORTS,
     BridgeParameters,
 )
+from vbi_bridge.published_step import PublishedStep
 from vbi_slave_base import SlaveBase
 
 INPUTS = (
@@ -93,6 +94,8 @@ class VbiBridge(SlaveBase):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._layout: tuple | None = None  # positions of the model's inputs and outputs, see _lay_out
+        # (model, its PublishedStep or None): the compiled doStep, made at the model's first step
+        self._published: tuple = (None, None)
 
     def _register_interface(self) -> None:
         for name, unit, text in INPUTS:
@@ -102,6 +105,21 @@ class VbiBridge(SlaveBase):
         self._spare = self._reserve_slot()  # where the model's unpublished slope row goes (_lay_out)
 
     def do_step(self, current_time, step_size):
+        published = self._published
+        if published[0] is not self._model:  # laid out once per model (None: none)
+            published = self._published = (self._model, self._published_step())
+        step = published[1]
+        if step is not None and self._error is None:
+            try:
+                if step(step_size):
+                    return True
+            except Exception as err:
+                self._log_error(f"doStep at t = {current_time} failed: {err!r}")
+                return False
+            self._log_error(
+                f"doStep at t = {current_time}: contact_x or contact_force is not finite; state unchanged"
+            )
+            return False
         if self._error is not None or self._model is None:
             self._log_error(self._error or "bridge not initialised")
             return False
@@ -184,6 +202,15 @@ class VbiBridge(SlaveBase):
         )
         block = np.concatenate((block, midspan.ravel(), maxima.ravel()))
         self._layout = (inputs, block, self._response_layout())
+        self._published = (None, None)  # made anew at the next doStep
+
+    def _published_step(self) -> PublishedStep | None:
+        """The one-call compiled doStep of the model (reads the input views, writes the output
+        block into the Real vector), or None where it does not apply: then `_publish` does."""
+        if self._model is None or self._layout is None:
+            return None
+        (x, force, _), block, _ = self._layout
+        return PublishedStep.of(self._model, x, force, self._reals, block)
 
     def _response_layout(self):
         """Value references of the sensor, reaction and envelope outputs in use (None: none)."""

@@ -54,6 +54,9 @@ class BridgeState(NamedTuple):
     extra: tuple[np.ndarray | None, ...]
 
 
+_NO_EXTRA = (None, None)  # BridgeState.extra of a model with nothing outside its vector
+
+
 class BridgeModel:
     """State (u, u̇, ü over the free DOFs), the last inputs, outputs and running maxima.
 
@@ -100,6 +103,7 @@ class BridgeModel:
         # contact rows + midspan rows over the flat motion, see _contact_probe_table
         self._probe_dofs: np.ndarray = np.zeros((0, 8), dtype=np.intp)
         self._probe_weights: np.ndarray = np.zeros((0, 8))
+        self._kernel_sampled = np.zeros(0)  # see _size_probe_table
         self._load_dofs: np.ndarray | None = None  # DOFs of the value rows, flat (None: to flatten)
         self._cells: bytes | None = None  # bytes of the contact cells the DOF lists are for
         self._sampled_x: bytes | None = None  # bytes of the positions sampled last
@@ -108,6 +112,8 @@ class BridgeModel:
         self._kernel: ModuleType | None = None  # the compiled kernels (compiled.py), chosen by initialize
         self._kernel_chosen = False
         self._kernel_arrays: dict[float, tuple[np.ndarray, np.ndarray]] = {}  # band matrices per step size
+        # whether _extra_state is this class's (then a state without response or α load is one copy)
+        self._plain_extra = type(self)._extra_state is BridgeModel._extra_state
 
     def attach_response(self, sensor_x=(), reactions: bool = False, envelope_x=()) -> ResponseProbes | None:
         """Also evaluate sensors at `sensor_x`, the support reactions and the envelope at
@@ -226,7 +232,11 @@ class BridgeModel:
         return self.outputs
 
     def get_state(self) -> BridgeState:
-        """A copy of the flat state vector, and of the few arrays kept elsewhere (`_extra_state`)."""
+        """A copy of the flat state vector, and of the few arrays kept elsewhere (`_extra_state`);
+        without those (no response, no generalised-α load, no subclass extras) just the copy."""
+        if self._plain_extra and self.response is None and self.integrator.previous_load is None:
+            # tuple.__new__: the namedtuple without its Python-level constructor
+            return tuple.__new__(BridgeState, (self._state.copy(), self.outputs is not None, _NO_EXTRA))
         return BridgeState(
             self._state.copy(),
             self.outputs is not None,
@@ -241,6 +251,8 @@ class BridgeModel:
         if self._kernel_chosen is False:  # restored into a model never initialised
             self._choose_kernel()
         self.outputs = self._views if state.initialized else None
+        if state.extra is _NO_EXTRA:  # nothing was kept outside the vector
+            return
         for target, saved in zip(self._extra_state(), state.extra):
             if saved is not None and target is not None:
                 np.copyto(target, saved)
@@ -332,6 +344,7 @@ class BridgeModel:
             self._contact_probe_table(x)
             self.track.surface_into(x, self._surface_table)
             self._sampled_x = key
+            self._kernel_sampled.fill(np.nan)  # the published step's record is stale
 
     def _resample_for_kernel(self, x: np.ndarray) -> None:
         """Before a compiled step at new positions: size the row tables for len(x) contacts and
@@ -342,6 +355,7 @@ class BridgeModel:
         if self._track_in_numpy:
             self.track.surface_into(x, self._surface_table, numpy_only=True)
         self._cells = self._load_dofs = None
+        self._kernel_sampled.fill(np.nan)  # the published step's record is stale
 
     def _load(self, force: np.ndarray) -> np.ndarray:
         """Nodal loads −Σ F_i N(x_i)ᵀ at the sampled positions (a compressive force pushes down)."""
@@ -391,6 +405,8 @@ class BridgeModel:
         self._probe_dofs = np.vstack((np.zeros((3 * n_c, 8), dtype=np.intp), fixed_dofs))
         self._probe_weights = np.vstack((np.zeros((3 * n_c, 8)), fixed_weights))
         self._surface_table = np.empty((2, 2, n_c))
+        # positions the compiled published step last sampled (published_step.py); NaN: none
+        self._kernel_sampled = np.full(n_c, np.nan)
         self._contact_dofs = self._probe_dofs[: 3 * n_c].reshape(n_c, 3, 8)  # contiguous views
         self._contact_weights = self._probe_weights[: 3 * n_c].reshape(n_c, 3, 8)
         self._value_rows = ProbeRows(self._contact_dofs[:, 0, :4], self._contact_weights[:, 0, :4])

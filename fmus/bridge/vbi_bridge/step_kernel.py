@@ -278,3 +278,51 @@ def newmark_step(state, x, force, probe_dofs, probe_weights, surface, bands, h, 
         current = state[maxima + s]
         if current == current and not current >= value:  # np.maximum: NaN wins
             state[maxima + s] = value
+
+
+@njit(cache=True, nogil=True)
+def published_step(
+    state,
+    x,
+    force,
+    sampled,
+    probe_dofs,
+    probe_weights,
+    surface,
+    track,
+    geometry,
+    scale,
+    cell_dofs,
+    shapes,
+    bands,
+    h,
+    alpha,
+    beta,
+    work,
+    reals,
+    block,
+):
+    """The FMU's whole doStep in one call (`published_step.PublishedStep`): 0 without touching
+    anything if an input is not finite; else `newmark_step`, after `sample_and_step`'s sampling
+    if x differs bitwise from `sampled` (the positions last sampled, updated), and the output
+    block (the tail of `state`) copied to reals[block]. Returns 2 if it sampled, else 1."""
+    n_c = x.shape[0]
+    for i in range(n_c):
+        if not (math.isfinite(x[i]) and math.isfinite(force[i])):
+            return 0
+    same = True
+    for i in range(n_c):
+        if x[i] != sampled[i] or math.copysign(1.0, x[i]) != math.copysign(1.0, sampled[i]):
+            same = False  # unequal bits: -0.0 and 0.0 differ as in x.tobytes(); NaN never equals
+            break
+    if same:
+        newmark_step(state, x, force, probe_dofs, probe_weights, surface, bands, h, alpha, beta, work)
+    else:
+        sample_and_step(state, x, force, probe_dofs, probe_weights, surface, track, geometry, scale,
+                        cell_dofs, shapes, bands, h, alpha, beta, work)  # fmt: skip
+        for i in range(n_c):
+            sampled[i] = x[i]
+    offset = state.shape[0] - block.shape[0]
+    for k in range(block.shape[0]):
+        reals[block[k]] = state[offset + k]
+    return 1 if same else 2

@@ -148,6 +148,10 @@ class MovingVehicle(BufferedState):
                 affine = self._affine = AffineStep(self)
             if affine.try_step(h, road_w, road_wdot, contact is not None):
                 return  # bilateral, or every force still compressive
+        self._contact_step(h, road_w, road_wdot)
+
+    def _contact_step(self, h: float, road_w, road_wdot) -> None:
+        """The step of unilateral or nonlinear contact (contact.py), from the state at t."""
         road = self.road
         predicted = road.w + h * road.wdot + 0.5 * h * h * road.wddot
         road.advance(h, road_w, road_wdot)
