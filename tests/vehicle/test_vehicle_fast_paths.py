@@ -86,6 +86,7 @@ def test_try_step_is_the_step_it_replaced(name):
         model.place(np.zeros(n), np.zeros(n))
         model._affine = AffineStep(model)
     airborne = landed = 0
+    previous = True
     for k in range(1, 400):
         w = bump_road(k, n)
         new.step(H, w, None)
@@ -94,7 +95,7 @@ def test_try_step_is_the_step_it_replaced(name):
         assert np.array_equal(new.in_contact, old.in_contact) and new.road._steps == old.road._steps
         assert new.all_in_contact == bool(new.in_contact.all())
         airborne += not new.all_in_contact
-        landed += bool(k > 1 and new.all_in_contact and not previous)
+        landed += bool(new.all_in_contact and not previous)
         previous = new.all_in_contact
     assert airborne > 10 and landed >= 1  # the crossing did lift the wheels and land them
 
