@@ -103,6 +103,16 @@ def test_mixing_with_the_model_step_keeps_the_sampled_tables_right(monkeypatch):
             host.x[:], host.force[:] = x, force
             step(H)
         assert np.array_equal(fast._state, plain._state)
+    # positions alternating between the paths: each must resample what the other sampled last
+    for k in range(300, 340):
+        x, force = inputs(2, 300 + k % 2, speed)
+        plain.step(H, x, force)
+        if k % 2:
+            fast.step(H, x, force)
+        else:
+            host.x[:], host.force[:] = x, force
+            step(H)
+        assert np.array_equal(fast._state, plain._state)
 
 
 def test_non_finite_inputs_change_nothing(monkeypatch):
