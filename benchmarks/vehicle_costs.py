@@ -7,7 +7,9 @@
 
 Each FMU is driven as the master drives it, without the master: per step setReal of the road
 inputs, doStep, getReal of the outputs the scenario layer reads, and one get/set/free FMU state
-(the rollback of an iterating master). Times are medians over blocks of steps, in µs per call;
+(the rollback of an iterating master). The last row is the floor: a pythonfmu slave with the
+car's variables whose methods do nothing, timed the same way (what FMPy and pythonfmu's C++
+wrapper cost around any Python slave). Times are medians over blocks of steps, in µs per call;
 the train-vs-one-car ratio compares two FMUs timed in the same run. The clock is this process's
 CPU time (the FMUs run in-process): on a shared, loaded machine wall time mostly measures the
 other processes. Read ratios, not absolute µs.
@@ -116,6 +118,50 @@ def time_calls(path: str, parameters: dict, n: int, steps: int = 3000, blocks: i
     return statistics.median(step_us), statistics.median(do_us), statistics.median(state_us)
 
 
+# a pythonfmu slave that does nothing, with the car's inputs and outputs: the floor of every call
+# (FMPy's ctypes marshalling and pythonfmu's C++ wrapper around a Python method call)
+FLOOR_SLAVE = """
+from pythonfmu import Fmi2Causality, Fmi2Slave, Real
+
+
+class VbiCallFloor(Fmi2Slave):
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._reals = [0.0] * 8
+        for i in range(2):
+            self.register_variable(Real(f"road_w[{i}]", causality=Fmi2Causality.input))
+        for name in ("contact_force", "contact_z", "wheel_x"):
+            for i in range(2):
+                self.register_variable(Real(f"{name}[{i}]", causality=Fmi2Causality.output))
+
+    def get_real(self, vrs):
+        return [self._reals[vr] for vr in vrs]
+
+    def set_real(self, vrs, values):
+        pass
+
+    def do_step(self, current_time, step_size):
+        return True
+
+    def _get_fmu_state(self):
+        return ()
+
+    def _set_fmu_state(self, state):
+        pass
+"""
+
+
+def build_floor() -> str:
+    """The FMU of FLOOR_SLAVE, built by pythonfmu's command (as cosim.build does) in a temporary folder."""
+    folder = Path(tempfile.mkdtemp(prefix="vehicle_costs_floor_"))
+    script = folder / "source" / "vbi_call_floor.py"
+    script.parent.mkdir()
+    script.write_text(FLOOR_SLAVE)
+    command = [sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(folder)]
+    subprocess.run(command, check=True, capture_output=True)
+    return str(folder / "VbiCallFloor.fmu")
+
+
 def multibody_parameters(description) -> dict:
     return {"description": description.to_json(), "speed": 50.0}
 
@@ -134,6 +180,9 @@ def measure(vehicle: str, multibody: str, steps: int, coaches: int) -> list[tupl
     many = train(coaches)
     label = f"multibody FMU, {coaches}-coach train ({many.n_axles} axles)"
     rows.append((label, *time_calls(multibody, multibody_parameters(many), many.n_axles, steps)))
+    rows.append(
+        ("pythonfmu floor (a slave doing nothing, 2 axles)", *time_calls(build_floor(), {}, 2, steps))
+    )
     return rows
 
 
@@ -181,7 +230,11 @@ def print_rows(rows: list[tuple], coaches: int) -> None:
     print(f"{'FMU':52s} {'step µs':>9s} {'doStep µs':>10s} {'get/set state µs':>17s}")
     for name, step, do, state in rows:
         print(f"{name:52s} {step:9.1f} {do:10.1f} {state:17.1f}")
-    car, one, trained = rows
+    car, one, trained, floor = rows
+    print(
+        f"Example 2 car above the floor, set+doStep+get: {car[1] - floor[1]:.1f} µs; doStep: "
+        f"{car[2] - floor[2]:.1f} µs; state: {car[3] - floor[3]:.1f} µs"
+    )
     print(f"train / one coach, set+doStep+get: {trained[1] / one[1]:.2f}; doStep: {trained[2] / one[2]:.2f}")
     print(
         f"train / Example 2 car, set+doStep+get: {trained[1] / car[1]:.2f}; doStep: {trained[2] / car[2]:.2f}"
