@@ -17,6 +17,7 @@ from fmpy.fmi2 import FMU2Slave
 from vbi_fmus.multibody_vehicle.vbi_multibody.library import coach
 from vbi_fmus.multibody_vehicle.vbi_multibody.model import MultibodyModel
 from vbi_fmus.vehicle.vbi_vehicle import AffineStep, PathMotion, VehicleParameters, build_model
+from vbi_fmus.vehicle.vbi_vehicle.road import backward_second_derivative_weights
 
 from cosim.build import build_fmu
 
@@ -216,7 +217,8 @@ def test_fmu_publishes_what_the_core_computes(unpacked, name):
             "wheel_z": z,
             "contact_z": np.where(touch, z, w),
             "in_contact": touch.astype(float),
-            "wheel_x": np.asarray(fields["axle_offset"]) + motion.centroid((k - 1) * H + H),  # the FMU time: t + h
+            "wheel_x": np.asarray(fields["axle_offset"])
+            + motion.centroid((k - 1) * H + H),  # the FMU time: t + h
         }
         for key, values in expected.items():
             assert np.array_equal(fmu.getReal(refs[key]), values), (key, k)
@@ -225,3 +227,15 @@ def test_fmu_publishes_what_the_core_computes(unpacked, name):
         assert airborne > 0
     fmu.terminate()
     fmu.freeInstance()
+
+
+def test_road_weights_dot_is_the_product_of_at():
+    """RoadSequence.advance: the w'' weights (a view c[1:]) times the history rows of a (5, n)
+    block, by `dot` as by `@`, for every axle count up to a long train."""
+    rng = np.random.default_rng(4)
+    for n in (1, 2, 3, 4, 7, 16, 40, 80, 128):
+        for h1, h2, h3 in ((1e-3, 1e-3, 1e-3), (5e-4, 1e-3, 1e-3), (1e-4, 3e-4, 2e-4)):
+            c_rest = backward_second_derivative_weights(h1, h2, h3)[1:]
+            data = rng.normal(size=(5, n)) * 10.0 ** rng.integers(-9, 0, size=(5, n))
+            history = data[:3]
+            assert np.array_equal(c_rest.dot(history).view(np.int64), (c_rest @ history).view(np.int64))

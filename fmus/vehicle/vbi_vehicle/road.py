@@ -109,7 +109,7 @@ class RoadSequence:
             steps = (h, h)
         c0, c_rest, d0, d1, d2 = self._weights_for((h, steps[0], steps[1]))
         wddot = self.wddot  # no formula reads the old w''
-        np.add(w_new * c0, c_rest @ self._history, out=wddot)
+        np.add(w_new * c0, c_rest.dot(self._history), out=wddot)  # the dgemv of `@`, cheaper
         source = self.source
         wdot = self.wdot
         if source == "backward":  # d0 w+ + d1 w + d2 w-, summed left to right
