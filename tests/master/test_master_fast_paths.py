@@ -9,6 +9,7 @@ call counters against the calls made.
 
 from __future__ import annotations
 
+import importlib
 import math
 from collections import deque
 
@@ -30,6 +31,7 @@ class TextbookIQNILS(IQNILS):
         self._v_cols: list[np.ndarray] = []  # current step, newest first
         self._w_cols: list[np.ndarray] = []
         self._reused: deque = deque(maxlen=self.reuse if self.reuse else 1)
+        self._last_r = self._last_xt = None
 
     def next_iterate(self, x, residual):
         self._observe(x)
@@ -47,7 +49,7 @@ class TextbookIQNILS(IQNILS):
             return x + self.initial_relaxation * residual
         weights = self.scaling.weights
         qr = qr_filter(np.array(v_cols).T * weights[:, None], self.filter_threshold)
-        self.last_qr = qr
+        self._last_kept, self.last_prefix = qr.kept, qr.prefix
         if qr.kept.size == 0:
             return x + self.initial_relaxation * residual
         alpha = qr.solve(-weights * residual)
@@ -57,11 +59,13 @@ class TextbookIQNILS(IQNILS):
         if self._v_cols and self.reuse:
             self._reused.append((self._v_cols, self._w_cols))
         self._v_cols, self._w_cols = [], []
+        self._last_r = self._last_xt = None
         super().step_converged()
 
 
-def _fixed_point_runs(m: int, filter_threshold: float, steps: int = 12, reuse: int = 3):
-    """Iterates of both implementations on a nonlinear contraction whose data drift from step to step."""
+def _fixed_point_runs(m: int, filter_threshold: float, steps: int = 12, reuse: int = 3, kernel=None):
+    """Iterates of both implementations on a nonlinear contraction whose data drift from step to step
+    (`kernel`: the fast one's least-squares update, the compiled module or None for the plain path)."""
     rng = np.random.default_rng(m)
     a = 0.6 * rng.standard_normal((m, m)) / math.sqrt(m)
     quantities = ["force" if i % 2 else "displacement" for i in range(m)]
@@ -69,6 +73,8 @@ def _fixed_point_runs(m: int, filter_threshold: float, steps: int = 12, reuse: i
     runs = []
     for make in (IQNILS, TextbookIQNILS):
         acc = make(initial_relaxation=0.5, reuse=reuse, filter_threshold=filter_threshold)
+        if make is IQNILS:
+            acc._kernel = kernel
         acc.setup(quantities)
         x = scale * 0.1
         seen, prefixes = [], set()
@@ -81,23 +87,74 @@ def _fixed_point_runs(m: int, filter_threshold: float, steps: int = 12, reuse: i
             for _ in range(1 if step % 5 == 4 else 3 + step % 4):  # some steps leave no column
                 x = acc.next_iterate(x, g(x) - x)
                 seen.append(x.copy())
-                if acc.last_qr is not None:
-                    prefixes.add(acc.last_qr.prefix)
+                if acc.last_kept is not None:
+                    prefixes.add(acc.last_prefix)
             acc.step_converged()
         runs.append((seen, prefixes))
     return runs
 
 
+def _compiled():
+    """The compiled acceleration updates (skips where numba is missing)."""
+    pytest.importorskip("numba")
+    return importlib.import_module("cosim.acceleration.kernels")
+
+
+@pytest.mark.parametrize("path", ["plain", "compiled"])
 @pytest.mark.parametrize("reuse", [0, 1, 3, 8])
-@pytest.mark.parametrize("m, threshold", [(2, 1e-8), (6, 1e-8), (12, 0.3), (40, 0.5)])
-def test_iqn_ils_gives_the_textbook_iterates_bit_for_bit(m, threshold, reuse):
-    (fast, prefixes), (reference, _) = _fixed_point_runs(m, threshold, steps=40, reuse=reuse)
+@pytest.mark.parametrize("m, threshold", [(1, 1e-8), (2, 1e-8), (6, 1e-8), (12, 0.3), (40, 0.5)])
+def test_iqn_ils_gives_the_textbook_iterates_bit_for_bit(m, threshold, reuse, path):
+    kernel = _compiled() if path == "compiled" else None
+    (fast, prefixes), (reference, _) = _fixed_point_runs(m, threshold, steps=40, reuse=reuse, kernel=kernel)
     assert len(fast) == len(reference)
     for k, (a, b) in enumerate(zip(fast, reference)):
         assert np.array_equal(a, b), f"iterate {k} differs by {np.max(np.abs(a - b))}"
     assert True in prefixes  # the view of the first k columns was taken
     if threshold > 0.1 and reuse >= 3:
         assert False in prefixes  # and a column inside the stack was dropped (the copied W)
+
+
+def _least_squares_cases(seed: int = 14):
+    """Random V, W (rows of buffers, newest first) of m = 1..40 rows, with zero, repeated and
+    near-dependent columns, and thresholds from 0 (keep all independent) to 0.5 (drop many)."""
+    rng = np.random.default_rng(seed)
+    for m in range(1, 41):
+        for trial in range(12):
+            n = int(rng.integers(1, 2 * m + 3))  # more columns than rows too
+            start = int(rng.integers(0, 3))
+            v = rng.standard_normal((start + n + 2, m)) * np.exp(rng.standard_normal(m))
+            w = rng.standard_normal((start + n + 2, m))
+            if trial % 4 == 1 and n > 1:
+                v[start + 1] = 1.5 * v[start] + 1e-12 * rng.standard_normal(m)  # near-dependent
+            if trial % 4 == 2:
+                v[start + n - 1] = 0.0  # a zero column: never a candidate
+            if trial % 4 == 3 and n > 2:
+                v[start + 2] = v[start]  # a repeated column
+            weights = np.exp(3.0 * rng.standard_normal(m))
+            threshold = (0.0, 1e-8, 0.3, 0.5)[trial % 4]
+            yield m, n, start, v, w, weights, rng.standard_normal(m), rng.standard_normal(m), threshold
+
+
+def test_the_compiled_least_squares_update_is_the_plain_one_bit_for_bit():
+    kernel = _compiled()
+    kept_counts, drops, views = set(), 0, {True: 0, False: 0}
+    for m, n, start, v, w, weights, residual, x_tilde, threshold in _least_squares_cases():
+        qr = qr_filter(v[start : start + n].T * weights[:, None], threshold)
+        kept = np.full(n, -1, dtype=np.intp)
+        k, prefix, got = kernel.update(v, w, start, start + n, weights, residual, x_tilde, threshold, kept)
+        assert k == qr.kept.size and list(kept[:k]) == qr.kept.tolist(), (m, n, threshold)
+        kept_counts.add(k)
+        drops += k < min(m, int(np.count_nonzero(np.any(v[start : start + n], axis=1))))
+        if k == 0:
+            continue
+        assert prefix == qr.prefix
+        views[prefix] += 1
+        alpha = qr.solve(-weights * residual)
+        columns = w[start : start + n].T[:, :k] if qr.prefix else w[start + qr.kept].T
+        expected = x_tilde + columns.dot(alpha)
+        assert np.array_equal(got, expected), (m, n, k, np.max(np.abs(got - expected)))
+    # the cases cover one kept column, many, filter drops and gathered (non-prefix) W columns
+    assert {1, 2, 40} <= kept_counts and drops > 50 and min(views.values()) > 20
 
 
 def test_iqn_ils_takes_the_new_weights_of_every_step():
@@ -223,32 +280,43 @@ def test_the_linear_predictor_over_floats_is_the_array_formula(size):
     times = [0.0, 1e-4, 2e-4, 3.5e-4]
     history = [rng.standard_normal(size) * 10.0 ** rng.integers(-12, 6, size) for _ in times]
     history[1][: size // 2] = -0.0
-    for t, v in zip(times, history):
+    for k, (t, v) in enumerate(zip(times, history)):
         e.push(t, v)
         t_next = t + 1.5e-4
-        if len(e._history) == 2:
-            (t0, v0), (t1, v1) = e._history
+        if k == 0:  # one value: itself (a copy)
+            expected = v.copy()
+        else:
+            (t0, v0), (t1, v1) = (times[k - 1], history[k - 1]), (t, v)
             expected = v1 + (v1 - v0) * ((t_next - t1) / (t1 - t0))  # the formula on arrays
-            got = e.predict(t_next)
-            assert got.dtype == np.float64 and got.shape == (size,)
-            assert np.array_equal(got.view(np.int64), expected.view(np.int64))
+        got = e.predict(t_next)
+        assert got.dtype == np.float64 and got.shape == (size,) and got is not v
+        assert np.array_equal(got.view(np.int64), expected.view(np.int64))
+        saved = v.copy()
+        v[:] = 7.0  # the history holds its own copy of the pushed values
+        assert np.array_equal(e.predict(t_next).view(np.int64), expected.view(np.int64))
+        v[:] = saved
 
 
-def test_aitken_dot_products_are_those_of_matmul():
+@pytest.mark.parametrize("path", ["plain", "compiled"])
+def test_aitken_dot_products_are_those_of_matmul(path):
     from cosim.acceleration import AitkenRelaxation
 
+    kernel = _compiled() if path == "compiled" else None
     rng = np.random.default_rng(3)
-    for n in (1, 2, 8, 33):
+    for n in (1, 2, 3, 8, 16, 33):
         a = AitkenRelaxation(0.5)
+        a._kernel = kernel
         a.setup(["d"] * n)
         x = rng.standard_normal(n)
         omegas = []
         for _ in range(5):
             r = rng.standard_normal(n) * 1e-3
-            prev, omega = a._previous, a.omega
-            x = a.next_iterate(x, r)
+            prev, omega = a.previous, a.omega
+            x_next = a.next_iterate(x, r)
+            assert np.array_equal(x_next, x + a.omega * r)
+            x = x_next
             if prev is not None:
-                delta = a._previous - prev
+                delta = a.previous - prev
                 expected = -omega * float(prev @ delta) / float(delta @ delta)
                 assert a.omega == expected
                 omegas.append(a.omega)
@@ -307,3 +375,41 @@ def test_plain_forward_copies_from_several_sources_gather_the_same_inputs():
     for fast, reference in zip(*outcomes):
         for a, b in zip(fast, reference):
             assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("size", [0, 1, 2, 7, 16, 17, 40])
+@pytest.mark.parametrize("kind", ["absolute", "relative", "zero_atol"])
+def test_the_residual_norm_of_a_difference_is_that_of_the_formed_residual(size, kind):
+    from cosim.convergence import ResidualNorm, Tolerance
+
+    tolerance = {
+        "absolute": Tolerance(atol=1e-9),
+        "relative": Tolerance(atol=1e-10, rtol=1e-6),
+        "zero_atol": Tolerance(rtol=1e-6),
+    }[kind]
+    norm = ResidualNorm(["q"] * size, {"q": tolerance}, None)
+    rng = np.random.default_rng(size)
+    for trial in range(50):
+        x = rng.standard_normal(size) * 10.0 ** rng.integers(-6, 6)
+        g = x + rng.standard_normal(size) * 10.0 ** rng.integers(-14, -4)
+        if size and trial % 10 == 3:
+            g[trial % size] = np.nan  # a NaN residual is never below the tolerance
+        if size and trial % 10 == 5:
+            g[:] = x  # exact convergence (0/0 where atol = 0)
+        expected, got = norm(g - x, g), norm.of_difference(g, x)
+        assert got == expected or (math.isnan(got) and math.isnan(expected)), (trial, got, expected)
+
+
+def test_cosim_master_kernel_chooses_the_path(monkeypatch):
+    from cosim.acceleration import AitkenRelaxation, compiled
+    from cosim.errors import ConfigurationError
+
+    monkeypatch.setattr(compiled, "_kernels", {})
+    monkeypatch.setenv(compiled.ENV, "numpy")
+    assert compiled.kernels() is None and IQNILS()._kernel is None and AitkenRelaxation()._kernel is None
+    monkeypatch.setenv(compiled.ENV, "fast")
+    with pytest.raises(ConfigurationError, match="COSIM_MASTER_KERNEL"):
+        IQNILS()
+    pytest.importorskip("numba")
+    monkeypatch.setenv(compiled.ENV, "numba")
+    assert compiled.kernels() is _compiled() and IQNILS()._kernel is _compiled()
