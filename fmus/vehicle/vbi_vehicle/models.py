@@ -158,7 +158,10 @@ class MovingVehicle(BufferedState):
         order = self._order
         q, v, a = (np.empty(len(order)) for _ in range(3))
         q[order], v[order], a[order] = self._dofs
-        q, v, a, touch, force = self._contact.step(h, q, v, a, self.in_contact, road, predicted)
+        contact = self._contact
+        if contact is None:  # a bilateral linear car always takes the affine step
+            raise RuntimeError("contact step of a vehicle without a contact law")
+        q, v, a, touch, force = contact.step(h, q, v, a, self.in_contact, road, predicted)
         self._dofs[0], self._dofs[1], self._dofs[2] = q[order], v[order], a[order]
         self._set_contact(touch)
         self.contact_force[:] = force
