@@ -5,7 +5,7 @@ cost about a second of each Example 2 process, during start-up and again at inte
 command now runs start-up with the collector off, freezes that heap before the first step and
 collects again in the loop, and freezes the heap at exit. Checked: the state machine itself (and
 that it restores the caller's collector, also after an error), and in a fresh interpreter that a
-run makes no full collection, collects in its stepping loop, and leaves its heap frozen for exit.
+run makes no full collection, has the collector on in its stepping loop, and leaves its heap frozen for exit.
 """
 
 from __future__ import annotations
@@ -67,17 +67,20 @@ import atexit, gc, json, sys
 import cosim.master
 seen = []
 stepping = [False]
+enabled_in_loop = set()
 gc.callbacks.append(lambda phase, info: seen.append((info["generation"], stepping[0])) if phase == "start" else None)
 step = cosim.master.Master.step
 def counted(self, *args, **kwargs):
     stepping[0] = True
+    enabled_in_loop.add(gc.isenabled())
     return step(self, *args, **kwargs)
 cosim.master.Master.step = counted
 from cosim.cli import main
 main(["run", sys.argv[1], "--case", "moving_vehicle_ballast", "--no-plots", "-q", "-o", sys.argv[2],
       "--set", "simulation.end_time=0.05", "--set", "vehicle[0].front_axle_start=0.5"])
 atexit._run_exitfuncs()
-print(json.dumps({"collections": seen, "frozen_at_exit": gc.get_freeze_count()}))
+print(json.dumps({"collections": seen, "frozen_at_exit": gc.get_freeze_count(),
+                  "enabled_in_loop": sorted(enabled_in_loop)}))
 """
 
 
@@ -92,6 +95,8 @@ def test_a_run_makes_no_full_collection_and_leaves_its_heap_frozen_for_exit(tmp_
     found = json.loads(proc.stdout.strip().splitlines()[-1])
     generations = [g for g, _ in found["collections"]]
     assert 2 not in generations, found["collections"]
-    assert any(in_loop for _, in_loop in found["collections"])  # the loop still collects its cycles
+    # the loop collects its cycles as before: the collector is on at every step (a run this short
+    # may allocate too little for a collection to fall due)
+    assert found["enabled_in_loop"] == [True]
     assert found["frozen_at_exit"] > 100_000
     assert (tmp_path / "moving_vehicle_ballast" / "results.csv").is_file()
