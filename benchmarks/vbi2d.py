@@ -44,6 +44,12 @@ CASES = {  # name: (ramp, damping, acceleration) as VBI-2D's Opt.ramp_on, damp_o
 }
 
 
+def our_front_axle_start(case: str) -> float:
+    """Case D starts on the bridge: VBI-2D's 1 m approach is at constant speed and the builtin vehicle's
+    acceleration is constant from the start, so our run begins where VBI-2D's acceleration does."""
+    return 0.0
+
+
 def scenario(case: str, n_elements: int, dt: float, folder: Path) -> dict:
     """Our scenario of one case (a ramp is a CSV irregularity table beside it)."""
     ramp, damped, accelerating = CASES[case]
@@ -57,7 +63,7 @@ def scenario(case: str, n_elements: int, dt: float, folder: Path) -> dict:
     vehicle = {
         "name": "car",
         "fmu": "builtin:vehicle",
-        "front_axle_start": -1.0 if accelerating else 0.0,
+        "front_axle_start": our_front_axle_start(case),
         "speed": CAR["speed"],
         "axle_offsets": [0.0],
         "parameters": {
@@ -90,27 +96,51 @@ def scenario(case: str, n_elements: int, dt: float, folder: Path) -> dict:
     }
 
 
-def octave_driver(case: str, n_elements: int, dt: float, vbi2d: Path, out: Path) -> str:
-    """An Octave script setting VBI-2D's inputs as its V02 script does, with our mesh and dt."""
+# MATLAB's `fields` (an alias of fieldnames, used by VBI-2D's B47_LoadEffectsMax) is missing in Octave
+OCTAVE_SHIMS = {"fields.m": "function names = fields(s)\n  names = fieldnames(s);\nend\n"}
+
+
+def vbi2d_entry_time(case: str) -> float:
+    """Time at which VBI-2D's wheel reaches the bridge (its clock starts at Veh.Pos.x0)."""
+    return -vbi2d_x0(case) / CAR["speed"]
+
+
+def vbi2d_x0(case: str) -> float:
+    """V02 starts case D 1 m before the bridge; its acceleration only begins at the bridge (B07, B43)."""
+    return -1.0 if CASES[case][2] else 0.0
+
+
+def octave_driver(case: str, n_elements: int, dt: float, vbi2d: Path, shims: Path, out: Path) -> str:
+    """An Octave script setting VBI-2D's inputs as its V02 script does, with our mesh and dt.
+
+    Written out: columns t (VBI-2D's clock, t = 0 with the wheel at Veh.Pos.x0) and the mid-span
+    displacement (upward positive, as ours: VBI-2D's gravity is -9.81)."""
     ramp, damped, accelerating = CASES[case]
     start, end, height = RAMP
     main = "A02_Calculations" if (vbi2d / "A02_Calculations.m").is_file() else "A02_VBI_calculations"
+    profile = "Calc.Profile.type = 0;"
+    if ramp:
+        profile = (
+            f"Calc.Profile.type = 4; Calc.Profile.ramp_loc_x_0 = {start!r};"
+            f" Calc.Profile.ramp_loc_x_end = {end!r}; Calc.Profile.ramp_height = {height!r};"
+        )
+    # V02's Veh.Pos.a starts the acceleration when the wheel reaches the bridge; show_progress_every_s
+    # = Inf because VBI-2D's progress line calls round(x, 2), which Octave's round does not take
     return f"""
-addpath('{vbi2d}'); addpath('{vbi2d / "Functions"}'); addpath('{vbi2d / "Vehicle_equations"}');
+addpath('{shims}'); addpath('{vbi2d}'); addpath('{vbi2d / "Functions"}');
 cd('{vbi2d}');
 Veh(1).Model.type = 'Sprung_mass'; Veh(1).Prop.mGj = {CAR["mass"]!r}; Veh(1).Prop.kTk = {CAR["stiffness"]!r};
 Veh(1).Prop.cTk = {CAR["damping"] if damped else 0.0!r};
-Veh(1).Pos.x0 = {-1.0 if accelerating else 0.0!r}; Veh(1).Pos.vel = {CAR["speed"]!r};
+Veh(1).Pos.x0 = {vbi2d_x0(case)!r}; Veh(1).Pos.vel = {CAR["speed"]!r};
 {"Veh(1).Pos.a = 10;" if accelerating else ""}
 Beam.Prop.type = 'Y'; Beam.Prop.Lb = {SPAN!r}; Beam.Prop.damp_per = 0;
 Beam.BC.loc = [0, Beam.Prop.Lb]; Beam.BC.vert_stiff = [Inf, Inf]; Beam.BC.rot_stiff = [0, 0];
 Beam.Mesh.Ele.num = {n_elements};
-Calc.Profile.type = {4 if ramp else 0};
-Calc.Profile.ramp_loc_x_0 = {start!r}; Calc.Profile.ramp_loc_x_end = {end!r}; Calc.Profile.ramp_height = {height!r};
+{profile}
 Calc.Solver.t_steps_per_second = {round(1 / dt)};
-Calc.Opt.verbose = 0;
+Calc.Opt.verbose = 0; Calc.Opt.show_progress_every_s = Inf;
 {main};
-data = [Calc.Solver.t_beam(:) - Calc.Solver.t_beam(1), Sol.Beam.Disp.value_xt(Beam.Mesh.Node.at_mid_span, :)(:)];
+data = [Calc.Solver.t_beam(:), Sol.Beam.Disp.value_xt(Beam.Mesh.Node.at_mid_span, :)(:)];
 save('-ascii', '{out}', 'data');
 """
 
@@ -124,27 +154,48 @@ def timed(cmd: list[str], cwd: Path, env: dict | None = None) -> float:
     return wall
 
 
-def run_ours(case: str, n_elements: int, dt: float, repeats: int, work: Path) -> tuple[float, np.ndarray]:
+def prepare_ours(case: str, n_elements: int, dt: float, work: Path) -> tuple[list[str], Path]:
+    """Our case as a scenario folder and the `cosim run` command (a whole process per run)."""
     folder = work / f"ours_{case}"
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "case.toml").write_bytes(tomli_w.dumps(scenario(case, n_elements, dt, folder)).encode())
-    cmd = [sys.executable, "-m", "cosim", "run", "case.toml", "-o", "out", "--no-progress", "-q"]
-    walls = [timed(cmd, folder) for _ in range(repeats)]
+    return [sys.executable, "-m", "cosim", "run", "case.toml", "-o", "out", "--no-progress", "-q"], folder
+
+
+def ours_series(case: str, folder: Path) -> np.ndarray:
+    """Columns: time since the wheel reached the bridge, mid-span displacement."""
     summary = json.loads((folder / "out" / "summary.json").read_text())
     if summary["convergence"]["unconverged_steps"]:
         raise RuntimeError(f"{case}: {summary['convergence']['unconverged_steps']} unconverged steps")
     result = load_results(folder / "out")
-    series = np.column_stack([result.time, result["bridge.midspan_displacement[0]"]])
-    return statistics.median(walls), series
+    entry = -our_front_axle_start(case) / CAR["speed"]
+    return np.column_stack([result.time - entry, result["bridge.midspan_displacement[0]"]])
 
 
-def run_vbi2d(case: str, n_elements: int, dt: float, repeats: int, work: Path, vbi2d: Path):
+def prepare_vbi2d(case: str, n_elements: int, dt: float, work: Path, vbi2d: Path) -> tuple[list[str], Path]:
+    """VBI-2D's case as an Octave script (shims beside it) and the command running it."""
+    shims = work / "octave_shims"
+    shims.mkdir(exist_ok=True)
+    for name, text in OCTAVE_SHIMS.items():
+        (shims / name).write_text(text)
     out = work / f"vbi2d_{case}.txt"
     script = work / f"vbi2d_{case}.m"
-    script.write_text(octave_driver(case, n_elements, dt, vbi2d, out))
-    cmd = ["octave", "--no-gui", "--quiet", str(script)]
-    walls = [timed(cmd, work) for _ in range(repeats)]
-    return statistics.median(walls), np.loadtxt(out)
+    script.write_text(octave_driver(case, n_elements, dt, vbi2d, shims, out))
+    return ["octave", "--no-gui", "--no-window-system", "--quiet", str(script)], out
+
+
+def vbi2d_series(case: str, out: Path) -> np.ndarray:
+    """Columns: time since the wheel reached the bridge, mid-span displacement."""
+    data = np.loadtxt(out)
+    return np.column_stack([data[:, 0] - vbi2d_entry_time(case), data[:, 1]])
+
+
+def compare(ours: np.ndarray, theirs: np.ndarray) -> float:
+    """Largest mid-span displacement difference over the common time span, relative to VBI-2D's peak."""
+    end = min(ours[-1, 0], theirs[-1, 0])
+    keep = (ours[:, 0] >= max(0.0, theirs[0, 0])) & (ours[:, 0] <= end)
+    theirs_u = np.interp(ours[keep, 0], theirs[:, 0], theirs[:, 1])
+    return float(np.abs(theirs_u - ours[keep, 1]).max() / np.abs(theirs[:, 1]).max())
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
@@ -166,17 +217,22 @@ def main(argv: list[str] | None = None) -> list[dict]:
     with tempfile.TemporaryDirectory(prefix="vbi2d-bench-") as tmp:
         work = Path(tmp)
         for case in args.cases:
-            ours, series = run_ours(case, args.elements, args.dt, args.repeats, work)
-            row = {"case": case, "steps": len(series), "ours_s": ours}
+            ours_cmd, folder = prepare_ours(case, args.elements, args.dt, work)
             if not skip:
-                theirs, ref = run_vbi2d(
-                    case, args.elements, args.dt, args.repeats, work, Path(args.vbi2d).resolve()
-                )
-                n = min(len(ref), len(series))
-                theirs_u = np.interp(series[:n, 0], ref[:, 0], ref[:, 1])
-                # VBI-2D may count deflection downward (ours: upward positive): the matching sign
-                diff = min(np.abs(theirs_u - series[:n, 1]).max(), np.abs(theirs_u + series[:n, 1]).max())
-                row.update(vbi2d_s=theirs, ratio=theirs / ours, rel_diff=diff / np.abs(ref[:, 1]).max())
+                vbi2d = Path(args.vbi2d).resolve()
+                theirs_cmd, out = prepare_vbi2d(case, args.elements, args.dt, work, vbi2d)
+            ours_walls, theirs_walls = [], []
+            for _ in range(args.repeats):  # the two sides alternate: both see the same machine load
+                ours_walls.append(timed(ours_cmd, folder))
+                if not skip:
+                    theirs_walls.append(timed(theirs_cmd, work))
+            series = ours_series(case, folder)
+            row = {"case": case, "steps": len(series), "ours_s": statistics.median(ours_walls)}
+            if not skip:
+                ref = vbi2d_series(case, out)
+                theirs = statistics.median(theirs_walls)
+                row.update(vbi2d_steps=len(ref), vbi2d_s=theirs, ratio=theirs / row["ours_s"])
+                row.update(rel_diff=compare(series, ref))
             rows.append(row)
             print("  ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()))
     return rows
