@@ -6,12 +6,15 @@ The cases are those of VBI-2D's `V02_Numerical_runs_of_verification_examples.m` 
 github.com/DanielCanteroNTNU/VBI-2D): a 5750 kg sprung mass on a 1595 kN/m spring crossing a 25 m
 simply supported "Y" beam (E = 3.5e10 Pa, I = 1.3901 m⁴, 18358 kg/m from its table, undamped)
 at 25 m/s, (A) on a smooth road, (B) over a 10 mm ramp from L/3 to L/2, (C) the same with a
-40e4 N s/m dashpot, (D) the same entering 1 m before the beam and accelerating at 10 m/s².
-Same mesh and time step on both sides; each run is a fresh process (start-up included).
+40e4 N s/m dashpot, (D) the same entering 1 m before the beam (VBI-2D; ours starts at the bridge)
+and accelerating at 10 m/s² from the bridge on. Same mesh and time step on both sides, both Newmark
+average acceleration; each run is a fresh process (start-up included), the two sides alternating.
 
 VBI-2D runs where `octave` is on the PATH and `--vbi2d` (or `$VBI2D_DIR`) is a checkout of it;
 otherwise that column is skipped with a message and only our times are printed. With both, the
-table also gives the largest mid-span displacement difference, relative to the peak.
+table also gives the largest mid-span displacement difference over the common time span (times
+counted from the wheel's arrival at the bridge), relative to VBI-2D's peak. VBI-2D solves the coupled
+system monolithically; it is run through `A02_Calculations` with its inputs set as V02 sets them.
 """
 
 from __future__ import annotations
@@ -36,18 +39,16 @@ SPAN = 25.0
 BEAM = {"E": 3.5e10, "I": 1.3901, "mass_per_length": 18358.0}  # VBI-2D B51 table, type Y, 25 m
 CAR = {"mass": 5750.0, "stiffness": 1595e3, "damping": 40e4, "speed": 25.0}
 RAMP = (SPAN / 3, SPAN / 2, 0.01)  # start, end, height (m)
+# Every case of ours starts with the wheel at the bridge: VBI-2D's case D approaches for 1 m at constant
+# speed and accelerates only from x = 0 (its B07/B43), while the builtin vehicle's acceleration is
+# constant from the start; the approach on a smooth road adds nothing (the car rests on its spring)
+OUR_FRONT_AXLE_START = 0.0
 CASES = {  # name: (ramp, damping, acceleration) as VBI-2D's Opt.ramp_on, damp_on, acc_on
     "A_sprung": (False, False, False),
     "B_ramp": (True, False, False),
     "C_ramp_damped": (True, True, False),
     "D_ramp_damped_accelerating": (True, True, True),
 }
-
-
-def our_front_axle_start(case: str) -> float:
-    """Case D starts on the bridge: VBI-2D's 1 m approach is at constant speed and the builtin vehicle's
-    acceleration is constant from the start, so our run begins where VBI-2D's acceleration does."""
-    return 0.0
 
 
 def scenario(case: str, n_elements: int, dt: float, folder: Path) -> dict:
@@ -63,7 +64,7 @@ def scenario(case: str, n_elements: int, dt: float, folder: Path) -> dict:
     vehicle = {
         "name": "car",
         "fmu": "builtin:vehicle",
-        "front_axle_start": our_front_axle_start(case),
+        "front_axle_start": OUR_FRONT_AXLE_START,
         "speed": CAR["speed"],
         "axle_offsets": [0.0],
         "parameters": {
@@ -168,7 +169,7 @@ def ours_series(case: str, folder: Path) -> np.ndarray:
     if summary["convergence"]["unconverged_steps"]:
         raise RuntimeError(f"{case}: {summary['convergence']['unconverged_steps']} unconverged steps")
     result = load_results(folder / "out")
-    entry = -our_front_axle_start(case) / CAR["speed"]
+    entry = -OUR_FRONT_AXLE_START / CAR["speed"]
     return np.column_stack([result.time - entry, result["bridge.midspan_displacement[0]"]])
 
 

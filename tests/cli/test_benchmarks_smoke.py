@@ -123,7 +123,49 @@ def test_vbi2d_cases_run_and_the_missing_octave_is_said(capsys, monkeypatch):
     )
     assert "VBI-2D comparison skipped: octave is not on the PATH" in capsys.readouterr().out
     assert [r["case"] for r in rows] == ["A_sprung", "D_ramp_damped_accelerating"]
-    # A: 25 m at 25 m/s is 1 s (500 steps and t = 0); D enters 1 m early and accelerates at 10 m/s²:
-    # 26 m = 25 t + 5 t², t = 0.8838 s
-    assert rows[0]["steps"] == 501 and rows[1]["steps"] == pytest.approx(0.8838 / 2e-3 + 1, abs=1.5)
+    # A: 25 m at 25 m/s is 1 s (500 steps and t = 0); D starts at the bridge (VBI-2D's acceleration
+    # begins there, its 1 m approach is at constant speed) and accelerates at 10 m/s² over the 25 m:
+    # 25 m = 25 t + 5 t², t = 0.8541 s
+    assert rows[0]["steps"] == 501 and rows[1]["steps"] == pytest.approx(0.8541 / 2e-3 + 1, abs=1.5)
     assert all(r["ours_s"] > 0 and "ratio" not in r for r in rows)
+
+
+def test_vbi2d_comparison_aligns_times_at_the_bridge_entry():
+    import numpy as np
+    import vbi2d
+
+    # VBI-2D's clock of case D starts 1 m before the bridge (0.04 s at 25 m/s), ours at the bridge;
+    # the same response sampled on both clocks (VBI-2D's dt slightly off ours) must compare as equal
+    t_ours = np.arange(0.0, 0.8, 1e-3)
+    t_theirs = np.arange(0.0, 0.84, 0.9999e-3)
+    response = lambda t: -1e-3 * np.sin(np.pi * t / 0.8)
+    ours = np.column_stack([t_ours, response(t_ours)])
+    assert vbi2d.vbi2d_entry_time("D_ramp_damped_accelerating") == pytest.approx(0.04)
+    raw = np.column_stack([t_theirs, response(t_theirs - 0.04)])
+    theirs = np.column_stack([raw[:, 0] - vbi2d.vbi2d_entry_time("D_ramp_damped_accelerating"), raw[:, 1]])
+    assert vbi2d.compare(ours, theirs) < 1e-6  # linear interpolation of a smooth curve at 1e-3 s
+    # a 1 % offset of ours shows as 1 % of the peak; a sign flip as 200 %
+    assert vbi2d.compare(np.column_stack([t_ours, 1.01 * response(t_ours)]), theirs) == pytest.approx(
+        0.01, rel=1e-3
+    )
+    assert vbi2d.compare(np.column_stack([t_ours, -response(t_ours)]), theirs) == pytest.approx(2.0, rel=1e-3)
+
+
+def test_vbi2d_driver_sets_the_inputs_of_its_v02_script(tmp_path):
+    import vbi2d
+
+    script = vbi2d.octave_driver(
+        "D_ramp_damped_accelerating", 40, 1e-4, tmp_path / "VBI-2D", tmp_path / "shims", tmp_path / "o.txt"
+    )
+    for line in (
+        "Veh(1).Pos.x0 = -1.0;",
+        "Veh(1).Pos.a = 10;",
+        "Veh(1).Prop.cTk = 400000.0;",
+        "Calc.Profile.type = 4;",
+        "Beam.Mesh.Ele.num = 40;",
+        "Calc.Solver.t_steps_per_second = 10000;",
+        "Calc.Opt.show_progress_every_s = Inf;",
+    ):
+        assert line in script
+    smooth = vbi2d.octave_driver("A_sprung", 40, 1e-4, tmp_path, tmp_path, tmp_path / "o.txt")
+    assert "Calc.Profile.type = 0;" in smooth and "Pos.a" not in smooth and "Veh(1).Prop.cTk = 0.0;" in smooth
