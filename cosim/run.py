@@ -43,11 +43,26 @@ def run(
     `KEY=VALUE` assignments applied before validation (`cosim run --set`).
     SIGINT/SIGTERM stop the run between steps (`cosim.errors.RunInterrupted`).
     """
-    from cosim.interruption import stop_on_signals
-    from cosim.results import SUMMARY_JSON, Comparison, write_json
     from cosim.scenario.loader import load_scenario
 
     doc = load_scenario(scenario, overrides=overrides)
+    return run_document(doc, scenario, output_dir, progress, case, plots, error_estimate)
+
+
+def run_document(
+    doc: ScenarioDocument,
+    scenario: str | Path | dict,
+    output_dir: str | Path | None = None,
+    progress: bool = False,
+    case: str | None = None,
+    plots: bool | None = None,
+    error_estimate: bool | None = None,
+) -> Results | Comparison:
+    """`run` of a document already loaded from `scenario` (the CLI has loaded it to name the
+    output folder: the file is not read and validated twice)."""
+    from cosim.interruption import stop_on_signals
+    from cosim.results import SUMMARY_JSON, Comparison, write_json
+
     folder = output_folder(doc, scenario, output_dir)
     cases = [doc.case(case)] if case else list(doc.cases)
     if folder is not None:
@@ -145,6 +160,7 @@ def run_case(doc: ScenarioDocument, case: ScenarioCase, folder: Path | None, bar
     The summary is written with status `running` before the first step (a killed run stays
     recognisable), and `completed`, `failed` or `interrupted` at the end.
     """
+    from cosim import garbage_collection as collection
     from cosim.contact_summary import ContactMonitor
     from cosim.errors import RunInterrupted, ScenarioError
     from cosim.interruption import stop_on_signals
@@ -195,17 +211,17 @@ def run_case(doc: ScenarioDocument, case: ScenarioCase, folder: Path | None, bar
         recorder = Recorder(
             plan.columns, {i.name: i for i in instances}, s.n_steps, s.output.decimation, folder
         )
+        contact.follow(recorder)  # fed the recorder's samples a chunk at a time
         stop.raise_if_requested(" before the first step")
         master.initialize(start_time=s.simulation.start_time, step_size=s.simulation.dt)
         _check_startup(plan, instances, summary)
         recorder.sample(0, s.simulation.start_time)
-        contact.sample(0, s.simulation.start_time, recorder.values)
+        collection.stepping()  # `cosim run`: the start-up heap frozen, the collector on again
         for k in range(1, s.n_steps + 1):
             stop.raise_if_requested(f" at t = {master.time:.6g} s, after {k - 1} step(s)")
             stats = master.step()
             recorder.log_step(stats)
             recorder.sample(k, master.time)
-            contact.sample(k, master.time, recorder.values)
             if task is not None and (k % every == 0 or k == s.n_steps):
                 bar.update(task, completed=k)
         summary["status"] = "completed"
