@@ -26,11 +26,12 @@ import pytest
 from cosim.sweep.runner import CASE_KEY
 from cosim.sweep.store import CASES_DIR, TABLE_CSV, CaseStore
 
-# ~0.5-2 s of work per case: long enough to be killed in the middle of one
+# ~1-3 s of work per case: long enough to be killed in the middle of one (dt 1e-3 made cases of
+# the in-process runtime and the chunked recorder too short to catch one running)
 BASE = """
 schema_version = 1
 [simulation]
-dt = 1.0e-3
+dt = 2.5e-4
 end_time = 0.6
 [bridge.parameters]
 span_length = [20.0]
