@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim.fmi_adapters import STATUS_NAMES, FmiAdapter, LogSink
+from cosim.fmi_adapters import STATUS_NAMES, Fmi2Adapter, LogSink
 
 OK, DISCARD, FATAL = 0, 2, 4
 _CLASS_NAME = re.compile(r"<class '[^']+\.([^']+)'")
@@ -80,7 +80,6 @@ class PythonFmuSlave:
 
     def __init__(self, unzip_directory: str, instance_name: str, log: LogSink):
         self.unzipDirectory = unzip_directory
-        self.instance_name = instance_name
         self.log = log
         resources = str(Path(unzip_directory) / "resources")
         if not sys.path or sys.path[0] != resources:
@@ -90,7 +89,6 @@ class PythonFmuSlave:
         self.cls = slave_class(module)
         self.obj = self.cls(instance_name=instance_name, resources=resources, logger=0, visible=False)
         self.queue = self.obj._get_log_queue()
-        self.fatal = False
 
     def forward_log(self) -> None:
         """Forward the slave's queued log messages to the instance's log, then empty the queue."""
@@ -101,7 +99,6 @@ class PythonFmuSlave:
 
     def failed(self, call: str, exc: BaseException) -> int:
         """A Python exception in an FMI call: fmi2Fatal, logged as the wrapper logs it."""
-        self.fatal = True
         self.forward_log()
         self.log.append(f"[Fatal] Fatal py exception encountered: [{call}] PyObject_CallMethod\n{exc!r}")
         return FATAL
@@ -215,13 +212,16 @@ def _same(state: Any) -> Any:
     return state
 
 
-class InProcessAdapter(FmiAdapter):
-    """FMI 2 co-simulation calls of a pythonfmu FMU, made on its slave object in this interpreter."""
+class InProcessAdapter(Fmi2Adapter):
+    """FMI 2 co-simulation calls of a pythonfmu FMU, made on its slave object in this interpreter.
 
-    version = "2.0"
-    prefix = "fmi2"
+    `PythonFmuSlave` answers the FMPy slave methods the FMI 2 adapter calls (initialisation,
+    typed setters, state serialisation); only the hot-path functions differ."""
+
     runtime = "in-process"
+    input_derivatives = False  # pythonfmu has no fmi2SetRealInputDerivatives
     frees_states = False  # a state is a Python object: the snapshot replaced is garbage-collected
+    state_ref = staticmethod(_same)
 
     def __init__(self, slave: PythonFmuSlave):
         self.slave = slave
@@ -232,7 +232,6 @@ class InProcessAdapter(FmiAdapter):
         self.get_state: Callable[..., int] = _get_state
         self.set_state: Callable[..., int] = _set_state
         self.free_state: Callable[..., int] = _free_state
-        self.state_ref: Callable[[Any], Any] = _same
         self.step_args = ()
 
     @classmethod
@@ -244,21 +243,3 @@ class InProcessAdapter(FmiAdapter):
 
     def new_state(self) -> list:
         return [None]
-
-    def initialization_calls(self, start: float, stop: float | None) -> list[tuple[str, Callable, dict]]:
-        return [
-            ("setupExperiment", self.slave.setupExperiment, {"startTime": start, "stopTime": stop}),
-            ("enterInitializationMode", self.slave.enterInitializationMode, {}),
-        ]
-
-    def setter(self, kind: str) -> Callable:
-        name = {"Real": "setReal", "Integer": "setInteger", "Enumeration": "setInteger"}.get(
-            kind, "set" + kind
-        )
-        return getattr(self.slave, name)
-
-    def serialize(self, state: Any) -> bytes:
-        return self.slave.serializeFMUState(state)
-
-    def deserialize(self, blob: bytes) -> Any:
-        return self.slave.deserializeFMUState(blob)

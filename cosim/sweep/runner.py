@@ -81,6 +81,8 @@ def run_sweep(
     reused = [c.id for c in plan.cases if c.id in records]
     executed: list[str] = []
     if todo:
+        from cosim.fmu import RUNTIME_VARIABLE
+
         bundle = FmuBundle.build(fmu_kinds(plan))
         check_outputs(plan)
         tasks = [
@@ -93,7 +95,7 @@ def run_sweep(
                 plan.spec.daf.span,
                 str(store.cases / case.id) if plan.spec.sweep.save_series else None,
                 plan.spec.sweep.one_way,
-                os.environ.get("COSIM_FMI_RUNTIME"),  # cosim.fmu.RUNTIME_VARIABLE, set by --fmi-runtime
+                os.environ.get(RUNTIME_VARIABLE),  # set by --fmi-runtime
             )
             for case in todo
         ]
