@@ -38,8 +38,7 @@ class VbiMultibodyVehicle(VehicleSlave):
 
     def _build_model(self, parameters: MultibodyFmuParameters):
         model = parameters.model()
-        profile, start, t0 = parameters.profile(), parameters.start_position, self._start_time
-        self._travel = lambda t: start + profile.distance(t - t0)
+        self._travel = parameters.travel(self._start_time)
         slices, reals = self._slices, self._reals
         nb = min(len(model.body_names), MAX_BODIES)
         self._body = reals[slices["body_z"].start : slices["body_pitch_acc"].stop]
@@ -50,7 +49,27 @@ class VbiMultibodyVehicle(VehicleSlave):
         self._first_carbody = int(carbodies[0]) if len(carbodies) else 0
         return model, model.description.axle_offsets
 
+    def _lay_out_gathers(self, model) -> tuple | None:
+        """The vehicle FMU's gathers (contact_force, wheel_z, the first car body) and the body
+        outputs besides: bodies_z, bodies_zddot (the first MAX_BODIES) and the carbody peak, all
+        kept in the model's state buffer, so that publishing is one indexed copy."""
+        gathers = super()._lay_out_gathers(model)
+        if gathers is None:
+            return None
+        rows, slices, nb = model.buffer_rows(), self._slices, len(self._bodies_z)
+        extra = [
+            (np.arange(slices[name].start, slices[name].start + k), rows[key][:k])
+            for name, key, k in (("bodies_z", "bodies_z", nb), ("bodies_zddot", "bodies_zddot", nb),
+                                 ("max_carbody_acceleration", "peak", 1))
+        ]  # fmt: skip
+        reals, positions = zip(*extra)
+        return tuple(
+            (np.concatenate((gather[0], *reals)), np.concatenate((gather[1], *positions)))
+            for gather in gathers
+        )
+
     def _publish_body(self) -> None:
+        """The body outputs of a model without a state buffer (the moving-force train: none)."""
         model = self._model
         motion = model.body_motion()
         nb = len(self._bodies_z)

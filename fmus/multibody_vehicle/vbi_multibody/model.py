@@ -95,15 +95,26 @@ class MultibodyModel(BufferedState):
         self._E = E  # load on the free coordinates per unit tyre force
         self._kt, self._ct = kt[self._tyred], ct[self._tyred]
         self.static_load, self._static_y = self._statics(n_body)
-        # state: one buffer (rows y, ẏ, ÿ; the road sequence; forces, wheel z, carbody peak), so
-        # that saving and restoring it is one copy
-        self._buffer = np.zeros(3 * ny + 5 * n + 2 * n + 1)
+        # state: one buffer (rows y, ẏ, ÿ; the road sequence; forces, wheel z, carbody peak; the
+        # body motion, rows [bounce of each body; pitch of each body] by columns y, ẏ, ÿ), so that
+        # saving and restoring it is one copy and the FMU publishes it by one gather (buffer_rows)
+        nb = len(d.bodies)
+        self._layout = {
+            "dofs": 0,
+            "road": 3 * ny,
+            "contact_force": 3 * ny + 5 * n,
+            "wheel_z": 3 * ny + 6 * n,
+            "peak": 3 * ny + 7 * n,
+            "bodies": 3 * ny + 7 * n + 1,
+        }
+        self._buffer = np.zeros(3 * ny + 7 * n + 1 + 6 * nb)
         self._dofs = self._buffer[: 3 * ny].reshape(3, ny)
         road_data = self._buffer[3 * ny : 3 * ny + 5 * n].reshape(5, n)
         self.road = RoadSequence(n, road_rate_source, data=road_data)
         self.contact_force = self._buffer[3 * ny + 5 * n : 3 * ny + 6 * n]
         self.wheel_z = self._buffer[3 * ny + 6 * n : 3 * ny + 7 * n]
-        self._peak = self._buffer[-1:]
+        self._peak = self._buffer[3 * ny + 7 * n : 3 * ny + 7 * n + 1]
+        self._bodies = self._buffer[3 * ny + 7 * n + 1 :].reshape(2 * nb, 3)
         self.contact_force[:] = self.static_load
         self._set_contact(np.ones(n, dtype=bool))
         self._x = self._buffer[: 3 * ny]  # rows y, ẏ, ÿ as one vector (step_matrices)
@@ -113,6 +124,16 @@ class MultibodyModel(BufferedState):
         self._reaction_rows = _compact(np.hstack([self._K_w, self._C_w, self._M_w]))  # over x = (y, ẏ, ÿ)
         self._reaction = RowProduct(self._reaction_rows)
         self._inverse: dict[float, tuple] = {}
+        # buffers of the step: its products, the body product's columns, and the snapshot that a
+        # linear step refused for a pulling force is undone from
+        self._new = np.empty(3 * len(free))
+        self._force_part = np.empty(n)
+        self._snapshot = np.empty_like(self._buffer)
+        self._columns = np.empty(3 * ny)  # the rows y, ẏ, ÿ by columns, for the body product
+        if self._all_rigid:  # views of the prescribed and free rows of (y, ẏ, ÿ)
+            self._prescribed_rows = tuple(self._dofs[k, self._prescribed] for k in range(3))
+            self._road_rows = (self.road.w, self.road.wdot, self.road.wddot)
+        self._free_rows = self._dofs[:, self._free] if isinstance(self._free, slice) else None
         # body outputs: rows of P (over y) giving each body's bounce and pitch
         self.body_names = [b.name for b in d.bodies]
         Z = P[[asm.body_dofs[b.name][0] for b in d.bodies]]
@@ -125,6 +146,7 @@ class MultibodyModel(BufferedState):
         self._body = RowProduct(self._body_rows)
         self.carbody = np.array([b.carbody for b in d.bodies], dtype=bool)
         self._carbody_rows = Z[self.carbody]
+        self._carbody_acc = np.empty(len(self._carbody_rows))
         self._contact: ContactStep | None = None
         if contact == "unilateral":
             no_hertz = np.zeros(n)
@@ -256,7 +278,12 @@ class MultibodyModel(BufferedState):
         return found[0], found[1]
 
     def step(self, h: float, road_w, road_wdot) -> None:
-        """Advance by h with the road displacement (and rate) under each wheel at t+h."""
+        """Advance by h with the road displacement (and rate) under each wheel at t+h.
+
+        While every wheel is in contact: the linear step, taken in place after a snapshot of the
+        state buffer into a buffer of its own, and undone from it if a force would pull (then the
+        contact step). `reference_step` is the same step written with plain products and states.
+        """
         road = self.road
         if road.start_pending:
             self._restart(h, road_w)
@@ -265,30 +292,46 @@ class MultibodyModel(BufferedState):
             self._linear_step(h, road_w, road_wdot)
             return
         if self.all_in_contact:
-            saved = self.get_state()
+            snapshot, steps = self._snapshot, road._steps
+            np.copyto(snapshot, self._buffer)
             self._linear_step(h, road_w, road_wdot)
             if self.contact_force.min() >= 0.0:
                 return
-            self.set_state(saved)
+            np.copyto(self._buffer, snapshot)  # in_contact and the flags are those of the snapshot
+            road._steps = steps
+        self._contact_step(h, road_w, road_wdot)
+
+    def _contact_step(self, h: float, road_w, road_wdot) -> None:
+        """The vehicle core's contact step (lift-off, flight, landing) from the state at t."""
+        road = self.road
         predicted = road.w + h * road.wdot + 0.5 * h * h * road.wddot
         road.advance(h, road_w, road_wdot)
         dofs = self._dofs
+        contact = self._contact
+        assert contact is not None
         q, v, a, touch, force = contact.step(h, dofs[0], dofs[1], dofs[2], self.in_contact, road, predicted)
         dofs[0], dofs[1], dofs[2] = q, v, a
         self._set_contact(touch)
         self.contact_force[:] = force
         self.wheel_z[:] = q[self._wheel]
         self._track_peak()
+        self._update_bodies()
 
     def _linear_step(self, h: float, road_w, road_wdot) -> None:
-        """Every wheel in contact: Newmark on the free coordinates, rigid wheels from the road."""
+        """Every wheel in contact: Newmark on the free coordinates, rigid wheels from the road.
+
+        The products go to buffers (`RowProduct.into`: the bits of `A @ x`) and the rows are
+        copied through views laid out once; the values are those of `reference_step`.
+        """
         road = self.road
         road.advance(h, road_w, road_wdot)
-        rigid, free, prescribed = self._rigid_axles, self._free, self._prescribed
         dofs = self._dofs
+        copyto = np.copyto
         if self._all_rigid:
-            dofs[:, prescribed] = road._data[(0, 3, 4), :]
+            for rows, values in zip(self._prescribed_rows, self._road_rows):
+                copyto(rows, values)
         else:
+            rigid, prescribed = self._rigid_axles, self._prescribed
             dofs[0, prescribed], dofs[1, prescribed], dofs[2, prescribed] = (
                 road.w[rigid], road.wdot[rigid], road.wddot[rigid]
             )  # fmt: skip
@@ -296,11 +339,14 @@ class MultibodyModel(BufferedState):
         if found is None:
             self.step_matrices(h)
             found = self._inverse[h]
-        new = found[2](self._x)  # Φ x (products.py: the bits of Φ @ x)
+        new = found[2].into(self._x, self._new)  # Φ x
         if len(self._tyred):
             tyred = self._tyred
             new += found[3](self._kt * road.w[tyred] + self._ct * road.wdot[tyred])
-        dofs[:, free] = new.reshape(3, -1)
+        if self._free_rows is not None:
+            copyto(self._free_rows, new.reshape(3, -1))
+        else:
+            dofs[:, self._free] = new.reshape(3, -1)
         self._update_outputs()
 
     def suspension_reaction(self, q, v, a) -> np.ndarray:
@@ -310,7 +356,7 @@ class MultibodyModel(BufferedState):
 
     def _update_outputs(self) -> None:
         force = self.contact_force
-        np.add(self.static_load, self._reaction(self._x), out=force)
+        np.add(self.static_load, self._reaction.into(self._x, self._force_part), out=force)
         tyred = self._tyred
         y, yd = self._dofs[0], self._dofs[1]
         if len(tyred):
@@ -320,21 +366,89 @@ class MultibodyModel(BufferedState):
                 + self._kt * (road.w[tyred] - y[rows])
                 + self._ct * (road.wdot[tyred] - yd[rows])
             )
-        self.wheel_z[:] = y[self._wheel_index]
+        np.copyto(self.wheel_z, y[self._wheel_index])
         self._track_peak()
+        self._update_bodies()
 
     def _track_peak(self) -> None:
+        """The running max of |z''| over the car bodies (the dgemv of `@`, into a buffer)."""
         if len(self._carbody_rows):
-            peak = float(np.abs(self._carbody_rows @ self._dofs[2]).max())
+            acc = self._carbody_rows.dot(self._dofs[2], out=self._carbody_acc)
+            peak = np.abs(acc, out=acc).max()
             if peak > self._peak[0]:
                 self._peak[0] = peak
 
+    def _update_bodies(self) -> None:
+        """Bounce and pitch of every body by columns y, ẏ, ÿ, into the state buffer."""
+        self._body.columns_into(self._dofs.T, self._columns, self._bodies)
+
+    # ---- the step written out (the reference of the step above) -------------------------------
+    def reference_step(self, h: float, road_w, road_wdot) -> None:
+        """`step` with plain products (`@`) and the model's own get_state/set_state around the
+        linear step: the physics the buffered step must reproduce bit for bit (tested)."""
+        road = self.road
+        if road.start_pending:
+            self._restart(h, road_w)
+        if self._contact is not None and not self.all_in_contact:
+            self._contact_step(h, road_w, road_wdot)
+            return
+        saved = self.get_state()
+        road.advance(h, road_w, road_wdot)
+        rigid, free, prescribed = self._rigid_axles, self._free, self._prescribed
+        dofs = self._dofs
+        dofs[0, prescribed], dofs[1, prescribed], dofs[2, prescribed] = (
+            road.w[rigid], road.wdot[rigid], road.wddot[rigid]
+        )  # fmt: skip
+        Phi, Psi = self.step_matrices(h)
+        new = Phi @ self._x
+        if len(self._tyred):
+            tyred = self._tyred
+            new += Psi @ (self._kt * road.w[tyred] + self._ct * road.wdot[tyred])
+        dofs[:, free] = new.reshape(3, -1)
+        force = self.static_load + self._reaction_rows @ self._x
+        y, yd = dofs[0], dofs[1]
+        tyred = self._tyred
+        if len(tyred):
+            rows = self._wheel[tyred]
+            force[tyred] = (
+                self.static_load[tyred]
+                + self._kt * (road.w[tyred] - y[rows])
+                + self._ct * (road.wdot[tyred] - yd[rows])
+            )
+        if self._contact is not None and not force.min() >= 0.0:
+            self.set_state(saved)
+            self._contact_step(h, road_w, road_wdot)
+            return
+        self.contact_force[:] = force
+        self.wheel_z[:] = y[self._wheel]
+        if len(self._carbody_rows):
+            peak = float(np.abs(self._carbody_rows @ dofs[2]).max())
+            if peak > self._peak[0]:
+                self._peak[0] = peak
+        self._bodies[:] = np.asarray(self._body_rows @ dofs.T)
+
     # ---- outputs ------------------------------------------------------------------------------
+    def buffer_rows(self) -> dict[str, np.ndarray]:
+        """Positions in `_buffer` of the outputs, so that a wrapper publishes them by one gather:
+        contact_force, wheel_z, `body` (z, ż, z̈, θ, θ̇, θ̈ of the first car body, else of body 0),
+        `bodies_z` and `bodies_zddot` (each body, description order) and the carbody `peak`."""
+        layout, n, nb = self._layout, len(self.static_load), len(self.body_names)
+        bodies = layout["bodies"] + np.arange(6 * nb).reshape(2 * nb, 3)
+        carbodies = np.flatnonzero(self.carbody)
+        first = int(carbodies[0]) if len(carbodies) else 0
+        return {
+            "contact_force": layout["contact_force"] + np.arange(n),
+            "wheel_z": layout["wheel_z"] + np.arange(n),
+            "body": np.concatenate((bodies[first], bodies[nb + first])) if nb else np.zeros(0, dtype=int),
+            "bodies_z": bodies[:nb, 0],
+            "bodies_zddot": bodies[:nb, 2],
+            "peak": np.array([layout["peak"]]),
+        }
+
     def body_motion(self) -> np.ndarray:
         """Rows z, ż, z̈, θ, θ̇, θ̈; one column per body."""
         nb = len(self.body_names)
-        both = self._body.columns(self._dofs.T)  # (2 nb, 3): z rows, then pitch; columns y, ẏ, ÿ
-        return np.asarray(both).reshape(2, nb, 3).transpose(0, 2, 1).reshape(6, nb)
+        return self._bodies.reshape(2, nb, 3).transpose(0, 2, 1).reshape(6, nb)
 
 
 class MovingForceTrain:

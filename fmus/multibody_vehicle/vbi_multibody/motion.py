@@ -11,6 +11,7 @@ interface of the vehicle core's `PathMotion`, so the scenario layer reads either
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,6 +58,17 @@ class SpeedProfile:
 
     def distance(self, tau: float) -> float:
         return self.state(tau)[0]
+
+    def travel(self, start: float, t0: float) -> Callable[[float], float]:
+        """t -> start + distance(t - t0): the path position of a point at `start` at time t0.
+
+        At constant speed (one segment, a = 0, v > 0) `state` sums 0.0 + (v τ + 0.5·0·τ·τ), which
+        is v τ exactly (NaN for a NaN τ); the closure computes that without the segment loop.
+        """
+        if self.segments == ((0.0, 0.0),) and self.speed > 0.0:
+            v = self.speed
+            return lambda t: start + (0.0 if t - t0 <= 0.0 else v * (t - t0))
+        return lambda t: start + self.distance(t - t0)
 
     def velocity(self, tau: float) -> float:
         return self.state(tau)[1]

@@ -57,6 +57,10 @@ class MultibodyFmuParameters:
             raise ValueError(f"speed_profile: expected JSON [[t, a], ...]: {exc}") from None
         return SpeedProfile(self.speed, segments)
 
+    def travel(self, t0: float):
+        """t -> the path position of the description's x = 0 at time t, starting at t0."""
+        return self.profile().travel(self.start_position, t0)
+
     def model(self):
         """The model the description asks for (ValueError naming what is wrong)."""
         if self.road_rate_source not in RATE_SOURCES:

@@ -5,6 +5,9 @@ the output allocation) around its compiled `csr_matvec`; a 20-coach train steps 
 products and publishes with a third. `RowProduct` calls the same compiled routine with the same
 arguments (so the bits are those of `A @ x`) and falls back to `A @ x` where that routine is
 not there (a scipy without `scipy.sparse._sparsetools`) or the matrix is dense (BLAS).
+`into(x, out)` writes the product into a buffer: the CSR routine adds to a zeroed `out`, as
+scipy's product adds to a new zero array; a dense matrix makes the dgemv of `@` through
+`ndarray.dot(out=)` (the same bits, tests/vehicle/test_multibody_products.py).
 """
 
 from __future__ import annotations
@@ -35,6 +38,29 @@ class RowProduct:
         y = np.zeros(self._arguments[0])
         csr_matvec(*self._arguments, x, y)
         return y
+
+    def into(self, x: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """A x for a contiguous float vector x, written into `out` (contiguous, m floats)."""
+        if self.direct:
+            out.fill(0.0)
+            csr_matvec(*self._arguments, x, out)
+        elif isinstance(self.matrix, np.ndarray):
+            self.matrix.dot(x, out=out)
+        else:  # pragma: no cover - a CSR matrix without scipy's kernels
+            np.copyto(out, self.matrix @ x)
+        return out
+
+    def columns_into(self, X: np.ndarray, flat: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """`columns(X)` written into `out` (m, k), with `flat` (n k floats, C order) the buffer that
+        X is copied into first, as `columns` ravels it."""
+        if not self.direct:
+            np.copyto(out, np.asarray(self.matrix @ X))
+            return out
+        m, n, indptr, indices, data = self._arguments
+        np.copyto(flat.reshape(X.shape), X)
+        out.fill(0.0)
+        csr_matvecs(m, n, X.shape[1], indptr, indices, data, flat, out.reshape(-1))
+        return out
 
     def columns(self, X: np.ndarray) -> np.ndarray:
         """A X for a float matrix X (n, k), a new (m, k) array, as `A @ X`."""
