@@ -77,11 +77,11 @@ class FmiAdapter:
             modelIdentifier=md.coSimulation.modelIdentifier,
             instanceName=name,
         )
-        cls._instantiate(slave, log)
+        cls._instantiate(slave, log, md)
         return slave
 
     @staticmethod
-    def _instantiate(slave: Any, log: LogSink) -> None:
+    def _instantiate(slave: Any, log: LogSink, md: Any) -> None:
         raise NotImplementedError
 
     def real_args(self, vrs: Any, n_vr: int, buffer: Any, n_values: int) -> tuple:
@@ -132,8 +132,8 @@ class Fmi2Adapter(FmiAdapter):
     SLAVE = FMU2Slave
 
     @staticmethod
-    def _instantiate(slave: Any, log: LogSink) -> None:
-        callbacks = _fmi2_callbacks(log)
+    def _instantiate(slave: Any, log: LogSink, md: Any) -> None:
+        callbacks = fmi2_callbacks(log, formats=not passes_raw_messages(md))
         slave.instantiate(callbacks=callbacks, loggingOn=True)
         slave._cosim_callbacks = callbacks  # keep the ctypes callbacks alive
 
@@ -180,7 +180,7 @@ class Fmi3Adapter(FmiAdapter):
     SLAVE = FMU3Slave
 
     @staticmethod
-    def _instantiate(slave: Any, log: LogSink) -> None:
+    def _instantiate(slave: Any, log: LogSink, md: Any) -> None:
         slave.instantiate(loggingOn=True, logMessage=_fmi3_logger(log))
 
     def real_args(self, vrs: Any, n_vr: int, buffer: Any, n_values: int) -> tuple:
@@ -231,7 +231,18 @@ def _route_fmi2_message(env, instance, status, category, message):
 _FMI2_LOGGER = fmi2CallbackLoggerTYPE(_route_fmi2_message)
 
 
-def _fmi2_callbacks(log: LogSink) -> fmi2CallbackFunctions:
+def passes_raw_messages(md: Any) -> bool:
+    """Whether the FMU hands its logger the message text as the printf format, with no arguments.
+
+    pythonfmu's FMI 2 wrapper does (any version): through FMPy's formatting proxy a '%' in a
+    message (a file name, a percentage) would be read as a conversion with no argument behind it
+    (a crash). Such messages are taken as they come; every other FMU's are formatted, as FMI 2 says.
+    """
+    return (getattr(md, "generationTool", None) or "").strip().lower().startswith("pythonfmu")
+
+
+def fmi2_callbacks(log: LogSink, formats: bool = True) -> fmi2CallbackFunctions:
+    """Callbacks routing the instance's messages into `log`; `formats`: through FMPy's printf proxy."""
     from fmpy import calloc, free
     from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
 
@@ -242,12 +253,13 @@ def _fmi2_callbacks(log: LogSink) -> fmi2CallbackFunctions:
     callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
     callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
     callbacks.componentEnvironment = key
-    try:
-        from fmpy.logging import addLoggerProxy
+    if formats:
+        try:
+            from fmpy.logging import addLoggerProxy
 
-        addLoggerProxy(ctypes.byref(callbacks))
-    except Exception:
-        pass  # without the native proxy, messages arrive unformatted but still arrive
+            addLoggerProxy(ctypes.byref(callbacks))
+        except Exception:
+            pass  # without the native proxy, messages arrive unformatted but still arrive
     return callbacks
 
 

@@ -2,27 +2,18 @@
 initialisation, rollback (get/set/serialise FMU state) and several instances in one process."""
 
 import re
-from ctypes import byref
 from pathlib import Path
 
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (
-    FMU2Slave,
-    calloc,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-    free,
-)
-from fmpy.logging import addLoggerProxy
+from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 from vbi_fmus.bridge.vbi_bridge.parameters import BridgeParameters
 
 from cosim.build import build_fmu
+from cosim.fmi_adapters import LogSink, fmi2_callbacks
 
 INTERFACE = Path(__file__).resolve().parents[2] / "docs" / "interface.md"
 SPEED, P, H = 27.78, 1.0e5, 1e-3
@@ -52,16 +43,11 @@ class Bridge:
             modelIdentifier=description.coSimulation.modelIdentifier,
             instanceName=name,
         )
-        self.messages = []
-        self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = fmi2CallbackLoggerTYPE(
-            lambda component, instance, status, category, message: self.messages.append(
-                (status, message.decode())
-            )
-        )
-        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(byref(self.callbacks))
+        # the master's callbacks: one process-long logger behind FMPy's one native proxy target (a
+        # per-instance logger there dangles once its instance is gone: a segfault in the next FMU
+        # to log, in whichever test runs next)
+        self.messages = LogSink()
+        self.callbacks = fmi2_callbacks(self.messages, formats=False)  # pythonfmu passes raw text
         self.fmu.instantiate(callbacks=self.callbacks, loggingOn=True)
         self.fmu.setupExperiment(startTime=0.0)
         self.set(**parameters)
@@ -188,11 +174,11 @@ def test_parameters_in_any_order(unpacked):
     bridge.close()
 
 
-ERROR = 3  # fmi2Error, the status of logged errors
+ERROR = "[Error] "  # how the master's log lines mark fmi2Error
 
 
 def errors(bridge):
-    return [message for status, message in bridge.messages if status == ERROR]
+    return [line.removeprefix(ERROR) for line in bridge.messages if line.startswith(ERROR)]
 
 
 @pytest.mark.parametrize("parameter", [{"n_elements": 40}, {"EI": [1.0]}, {"irregularity": "harmonic"}])
