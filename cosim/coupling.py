@@ -334,7 +334,11 @@ class Sweep:
             self.offsets[name] = size
             outputs = graph.ports[name].outputs
             size += len(outputs) if outputs is not None else 0
-        self.read = np.zeros(size)
+        m = len(iterated)
+        # the outputs of a sweep, G(x) and a buffer for the iterate side by side (the compiled step's
+        # `work`: one argument); `read` and `g` are views of it
+        self.work = np.zeros(size + 2 * m)
+        self.read = self.work[:size]
         self._stages: list[_Stage] = []
         for name in self.order:
             p = graph.ports[name]
@@ -343,7 +347,7 @@ class Sweep:
             kind = timing(graph.instances[name], p.inputs) if (timing and p.inputs is not None) else None
             self._stages.append(_Stage(graph, name, view, kind))
         self._timed = [stage for stage in self._stages if stage.timing is not None]
-        self.g = np.zeros(len(iterated))  # G(x) of the last sweep, one entry per iterated connection
+        self.g = self.work[size : size + m]  # G(x) of the last sweep, one entry per iterated connection
         self._wire(np.asarray(iterated, dtype=np.intp))
         self._plan()
         self._small_read = self.read.size <= 64  # Python floats sum faster than numpy's reduction here
@@ -506,8 +510,13 @@ class Sweep:
         gather = (self.read, as_index(np.concatenate(to)), as_index(np.concatenate(at)), None, None, True)
         return [gather] + [entry for entry in forward if not entry[5]]
 
-    def run(self, x: np.ndarray, signals: np.ndarray, t: float, h: float, advance: bool) -> np.ndarray:
-        """Evaluate the fixed-point map once at iterate `x`; returns G(x) (a buffer the next sweep reuses)."""
+    def run(
+        self, x: np.ndarray, signals: np.ndarray, t: float, h: float, advance: bool, check: bool = True
+    ) -> np.ndarray:
+        """Evaluate the fixed-point map once at iterate `x`; returns G(x) (a buffer the next sweep reuses).
+
+        Unless `check` is False (the compiled step checks `read` itself), a non-finite output raises
+        NonFiniteOutputError and `read_list` is refreshed."""
         g = self.g
         rollback = self.rollback
         for buf, x_copy, forward, signal, send, timing, do_step, read_into, out, to_g in self._steps:
@@ -546,6 +555,8 @@ class Sweep:
                         g[g_pos] = out[g_out]
                     else:
                         g[g_pos] = g_scale * out[g_out] + g_offset
+        if not check:
+            return g
         read = self.read  # one sum (NaN/inf propagate); the per-variable search only on failure
         if self._small_read:
             self.read_list = listed = read.tolist()  # also what the Eq. 21 pairs are measured on

@@ -25,8 +25,9 @@ from cosim.acceleration import make_acceleration
 from cosim.convergence import SMALL, CompatibilityNorm, ResidualNorm, max_or_nan
 from cosim.coupling import CouplingGraph, Sweep
 from cosim.coupling_options import CouplingOptions
-from cosim.errors import ConvergenceError, FmuError, NonFiniteOutputError
+from cosim.errors import ConfigurationError, ConvergenceError, FmuError, NonFiniteOutputError
 from cosim.extrapolation import Extrapolation
+from cosim.schemes.compiled_step import CompiledStep
 from cosim.schemes.input_timing import input_timing
 from cosim.statistics import StepStats
 
@@ -90,6 +91,7 @@ class CouplingScheme(ABC):
         )
         self.read = self.sweep.read  # every instance's outputs of the last sweep, side by side
         self._take = self.sweep.iterated  # `iterated` as a slice where it steps evenly
+        self._compiled = CompiledStep.build(self)  # None: the plain loop below
 
     @property
     def outputs(self) -> dict[str, np.ndarray]:
@@ -150,7 +152,10 @@ class CouplingScheme(ABC):
 
     def accept_initial(self, t0: float) -> None:
         """After exitInitializationMode: the values at t0 start the predictor's history."""
-        self.extrapolation.push(t0, self.read_outputs()[self._take])
+        values = self.read_outputs()[self._take]
+        self.extrapolation.push(t0, values)
+        if self._compiled is not None:
+            self._compiled.push(t0, values)
         self._accept_inputs()
 
     def _outcome(
@@ -183,6 +188,8 @@ class CouplingScheme(ABC):
             raise FmuError(f"step {step_index} (t={t:.9g} s -> {t + h:.9g} s): {exc}") from exc
 
     def _step(self, t: float, h: float, step_index: int) -> StepStats:
+        if self._compiled is not None:
+            return self._step_compiled(t, h, step_index)
         t_end = t + h
         signals = self.graph.signal_values(t_end)
         x = self.extrapolation.predict(t_end)  # the iterated entries only, a new array
@@ -217,6 +224,47 @@ class CouplingScheme(ABC):
         stats = self._outcome(step_index, t_end, iterations, residual, compat, ok, what)
         self.acceleration.step_converged()
         self.extrapolation.push(t_end, self.sweep.accepted_iterate())
+        self._accept_inputs()
+        return stats
+
+    def _step_compiled(self, t: float, h: float, step_index: int) -> StepStats:
+        """`_step`'s iterative loop with the work between sweeps in one compiled call (CompiledStep):
+        the same iterates, norms, stop test and acceptance, bit for bit."""
+        c = self._compiled
+        assert c is not None
+        k = c.k
+        t_end = t + h
+        signals = self.graph.signal_values(t_end)
+        work, fs, ints, x = c.work, c.fs, c.ints, c.x
+        if not k.predict(x, fs, ints, t_end):  # the iterated entries, into the sweep's x buffer
+            raise ConfigurationError("no accepted values to extrapolate from; initialize the master first")
+        instances = self.instances
+        for inst in instances:
+            inst.save_state()
+        run, iteration = self.sweep.run, k.iteration
+        iterations = 0
+        while True:
+            if iterations:
+                for inst in instances:
+                    inst.restore_state()
+            iterations += 1
+            run(x, signals, t, h, True, False)  # outputs checked by `iteration`
+            status = iteration(work, fs, ints, c.vw, c.kept)  # x: the next iterate if CONTINUE
+            while status == k.NEED_ROOM:
+                c.grow()
+                status = iteration(work, fs, ints, c.vw, c.kept)
+            if status != k.CONTINUE:
+                break
+        if status == k.NON_FINITE:
+            self.sweep._non_finite(t_end)
+        if status == k.LINALG:
+            raise np.linalg.LinAlgError(f"IQN-ILS least squares failed (LAPACK info {-int(ints[k.I_K])})")
+        residual, compat = c.residual()
+        ok = status == k.CONVERGED
+        stats = self._outcome(step_index, t_end, iterations, residual, compat, ok, "" if ok else f"step {step_index}")
+        if not ok:
+            k.accept(work, fs, ints)  # accepted unconverged (on_nonconvergence="warn")
+        c.end_of_step()
         self._accept_inputs()
         return stats
 
