@@ -15,6 +15,7 @@ data: the same bits), else through `qr_filter` (`compiled.py` chooses).
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 
 import numpy as np
 
@@ -103,13 +104,14 @@ class IQNILS(Acceleration):
         self._columns = DifferenceColumns(reuse)
         self._last = np.empty((2, 0))  # r and x̃ = x + r of the step's last iteration, while _has_last
         self._has_last = False
-        self.last_prefix = False  # the last filter kept the first k columns, 0..k-1
+        self._last_prefix = False  # the last filter kept the first k columns, 0..k-1
         self._last_kept: np.ndarray | None = None  # ... or these, the first _last_k entries
         self._last_k = 0
         self._neg_weights: np.ndarray | None = None  # -weights, while the weights stay (one step)
         self._kernel = kernels()  # None: the plain path
         self._kept = np.empty(0, dtype=np.intp)  # the kernel's list of kept columns
         self._relaxation = np.array([initial_relaxation, filter_threshold])  # the kernel's parameters
+        self._sync: Callable[[], None] | None = None  # a compiled step driving this: its bookkeeping
 
     def next_iterate(self, x: np.ndarray, residual: np.ndarray) -> np.ndarray:
         self._observe(x)
@@ -129,7 +131,7 @@ class IQNILS(Acceleration):
             )  # fmt: skip
             if k < 0:
                 raise np.linalg.LinAlgError(f"IQN-ILS least squares failed (LAPACK info {-k})")
-            self._last_kept, self._last_k, self.last_prefix = self._kept, k, prefix
+            self._last_kept, self._last_k, self._last_prefix = self._kept, k, prefix
             return iterate
         last_r, last_xt = self._last
         x_tilde = x + residual
@@ -142,7 +144,7 @@ class IQNILS(Acceleration):
         weights = self.scaling.weights
         v = columns.v() * weights[:, None]  # (m × columns)
         qr = qr_filter(v, self.filter_threshold)
-        self._last_kept, self._last_k, self.last_prefix = qr.kept, qr.kept.size, qr.prefix
+        self._last_kept, self._last_k, self._last_prefix = qr.kept, qr.kept.size, qr.prefix
         k = qr.kept.size
         if k == 0:
             return x + self.initial_relaxation * residual
@@ -166,9 +168,20 @@ class IQNILS(Acceleration):
     @property
     def last_kept(self) -> np.ndarray | None:
         """The columns the last least-squares update kept (positions among the live ones, newest 0)."""
+        if self._sync is not None:
+            self._sync()
         return None if self._last_kept is None else self._last_kept[: self._last_k].copy()
+
+    @property
+    def last_prefix(self) -> bool:
+        """The last filter kept the first k columns, 0..k−1 (W's columns as a view)."""
+        if self._sync is not None:
+            self._sync()
+        return self._last_prefix
 
     @property
     def columns(self) -> int:
         """Number of difference columns currently held (this step plus reused)."""
+        if self._sync is not None:
+            self._sync()
         return len(self._columns)

@@ -52,8 +52,11 @@ I_READY = 15  # the weights have been set once
 I_NHIST = 16  # predictor values held (0..I_ORDER+1)
 I_ORDER = 17  # 0 constant, 1 linear
 I_NGROUPS = 18  # quantities (weight groups)
-I_UPDATES = 19  # acceleration updates in the current step
-I_HEADER = 20  # then the pairs (first, second: positions in read) and the group of each entry
+I_UPDATES = 19  # acceleration updates so far
+I_REUSE = 20  # IQN-ILS: steps whose columns are reused
+I_PAST_HEAD = 21  # IQN-ILS: the columns of each reused step, oldest first, in a ring of reuse + 1 ...
+I_PAST_COUNT = 22  # ... from its head (DifferenceColumns._past)
+I_HEADER = 23  # then the pairs (first, second: positions in read), the group of each entry, the ring
 
 KIND_CONSTANT, KIND_AITKEN, KIND_IQN = 0, 1, 2
 NORM_ABSOLUTE, NORM_RELATIVE, NORM_RELATIVE_ZERO_ATOL = 0, 1, 2
@@ -139,6 +142,21 @@ def accept(work, fs, ints):
         _update_weights(fs, ints, _block(fs, m, B_OBSERVED))
     fs[F_AITKEN + 2] = 0.0  # Aitken: no previous residual at the next step's start
     ints[I_HAS_LAST] = 0
+    if ints[I_KIND] == KIND_IQN and ints[I_CURRENT]:  # DifferenceColumns.step_converged
+        reuse = ints[I_REUSE]
+        if reuse:
+            ring = ints[I_HEADER + 2 * ints[I_NPAIRS] + m : I_HEADER + 2 * ints[I_NPAIRS] + m + reuse + 1]
+            head, count = ints[I_PAST_HEAD], ints[I_PAST_COUNT]
+            ring[(head + count) % (reuse + 1)] = ints[I_CURRENT]
+            count += 1
+            if count > reuse:  # the oldest reused step's columns leave from the back
+                ints[I_END] -= ring[head]
+                head = (head + 1) % (reuse + 1)
+                count -= 1
+            ints[I_PAST_HEAD], ints[I_PAST_COUNT] = head, count
+        else:
+            ints[I_START] = ints[I_END]
+        ints[I_CURRENT] = 0
     history = _block(fs, m, B_HISTORY, 2)
     if ints[I_ORDER] == 1:
         for i in range(m):
@@ -158,8 +176,6 @@ def predict(x, fs, ints, t_end):
         return False
     fs[F_TEND] = t_end
     ints[I_IT] = 0
-    ints[I_UPDATES] = 0
-    ints[I_HAS_LAST] = 0
     history = _block(fs, m, B_HISTORY, 2)
     if ints[I_NHIST] < 2:
         for i in range(m):

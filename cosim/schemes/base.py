@@ -261,10 +261,11 @@ class CouplingScheme(ABC):
             raise np.linalg.LinAlgError(f"IQN-ILS least squares failed (LAPACK info {-int(ints[k.I_K])})")
         residual, compat = c.residual()
         ok = status == k.CONVERGED
-        stats = self._outcome(step_index, t_end, iterations, residual, compat, ok, "" if ok else f"step {step_index}")
+        stats = self._outcome(
+            step_index, t_end, iterations, residual, compat, ok, "" if ok else f"step {step_index}"
+        )
         if not ok:
             k.accept(work, fs, ints)  # accepted unconverged (on_nonconvergence="warn")
-        c.end_of_step()
         self._accept_inputs()
         return stats
 

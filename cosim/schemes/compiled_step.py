@@ -13,11 +13,12 @@ numba missing, an acceleration or norm other than the bundled ones, a scaled fee
 
 from __future__ import annotations
 
+from collections import deque
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cosim.acceleration import AitkenRelaxation, ConstantRelaxation, IQNILS
+from cosim.acceleration import IQNILS, AitkenRelaxation, ConstantRelaxation
 from cosim.acceleration.compiled import kernels
 from cosim.convergence import CompatibilityNorm, ResidualNorm
 from cosim.extrapolation import ORDERS
@@ -45,14 +46,16 @@ class CompiledStep:
         for q, group in enumerate(scaling._groups):
             groups[group] = q
         self.fs = fs = np.zeros(k.F_BLOCKS + k.N_BLOCKS * m)
-        self.ints = ints = np.zeros(k.I_HEADER + 2 * npairs + m, dtype=np.int64)
+        reuse = acceleration.reuse if type(acceleration) is IQNILS else 0
+        self._ring = k.I_HEADER + 2 * npairs + m
+        self.ints = ints = np.zeros(self._ring + reuse + 1, dtype=np.int64)
         ints[k.I_M], ints[k.I_NREAD] = m, nread
         ints[k.I_NPAIRS], ints[k.I_NGROUPS] = npairs, len(scaling._groups)
         ints[k.I_LEAST], ints[k.I_MOST] = scheme.min_iterations, scheme.max_iterations
         ints[k.I_ORDER] = ORDERS[scheme.extrapolation.kind]
         ints[k.I_HEADER : k.I_HEADER + npairs] = pairs.first
         ints[k.I_HEADER + npairs : k.I_HEADER + 2 * npairs] = pairs.second
-        ints[k.I_HEADER + 2 * npairs :] = groups
+        ints[k.I_HEADER + 2 * npairs : self._ring] = groups
         fs[k.F_CTOL] = pairs.norm.tolerance
         norm = scheme.residual_norm
         self._block(k.B_ATOL)[:] = norm.atol
@@ -84,7 +87,9 @@ class CompiledStep:
             acceleration._last = self._block(k.B_LAST, 2).reshape(2, m)
             self.iqn = acceleration
             self.columns = acceleration._columns
+            ints[k.I_REUSE] = acceleration.reuse
             self._grow()
+            acceleration._sync = self.sync  # its bookkeeping lives in `ints` from now on
         self.vw = self.columns._vw if self.columns is not None else np.empty((2, 1, 1))
         self.kept = acceleration._kept if self.columns is not None else np.empty(1, dtype=np.intp)
 
@@ -98,7 +103,10 @@ class CompiledStep:
             return None  # a user's strategy (or a subclass): its own next_iterate
         if type(acceleration) is not ConstantRelaxation and getattr(acceleration, "_kernel", None) is None:
             return None
-        if type(scheme.residual_norm) is not ResidualNorm or type(scheme.compatibility.norm) is not CompatibilityNorm:
+        if (
+            type(scheme.residual_norm) is not ResidualNorm
+            or type(scheme.compatibility.norm) is not CompatibilityNorm
+        ):
             return None
         if not scheme.sweep._g_is_values:  # the accepted iterate is not G(x) itself
             return None
@@ -137,19 +145,17 @@ class CompiledStep:
         self.iqn._kept = np.empty(columns._vw.shape[1], dtype=np.intp)
         self.ints[k.I_START], self.ints[k.I_END] = columns._start, columns._end
 
-    def end_of_step(self) -> None:
-        """IQN-ILS: the step's columns become reused ones (DifferenceColumns' bookkeeping, in Python)."""
-        k, ints = self.k, self.ints
-        if self.columns is None:
-            return
-        columns, iqn = self.columns, self.iqn
-        columns._start, columns._current = int(ints[k.I_START]), int(ints[k.I_CURRENT])
+    def sync(self) -> None:
+        """IQN-ILS: its Python bookkeeping (DifferenceColumns' bounds, the last filter's columns) from
+        `ints`, where the kernel keeps it (IQNILS calls this before answering `columns`, `last_kept`)."""
+        k, ints, columns, iqn = self.k, self.ints.tolist(), self.columns, self.iqn
+        columns._start, columns._end, columns._current = ints[k.I_START], ints[k.I_END], ints[k.I_CURRENT]
+        head, count, size = ints[k.I_PAST_HEAD], ints[k.I_PAST_COUNT], ints[k.I_REUSE] + 1
+        ring = ints[self._ring :]
+        columns._past = deque(ring[(head + i) % size] for i in range(count))
+        iqn._has_last = bool(ints[k.I_HAS_LAST])
         if ints[k.I_UPDATES]:
-            iqn._last_kept, iqn._last_k, iqn.last_prefix = self.kept, int(ints[k.I_K]), bool(ints[k.I_PREFIX])
-        columns.step_converged()
-        iqn._has_last = False
-        iqn._neg_weights = None
-        ints[k.I_START], ints[k.I_END], ints[k.I_CURRENT] = columns._start, columns._end, 0
+            iqn._last_kept, iqn._last_k, iqn._last_prefix = self.kept, ints[k.I_K], bool(ints[k.I_PREFIX])
 
     def residual(self) -> tuple[float, float]:
         """The residual and compatibility norms of the last iteration."""

@@ -109,7 +109,15 @@ def _system(stiffness=1.2e7, poison_at=None):
     car = _Stub(
         "car",
         ["road_w[0]", "road_w[1]"],
-        ["wheel_x[0]", "contact_force[0]", "wheel_x[1]", "contact_force[1]", "contact_z[0]", "contact_z[1]", "b"],
+        [
+            "wheel_x[0]",
+            "contact_force[0]",
+            "wheel_x[1]",
+            "contact_force[1]",
+            "contact_z[0]",
+            "contact_z[1]",
+            "b",
+        ],
         car_step,
     )
     bridge = _Stub(
@@ -155,7 +163,10 @@ def _run(monkeypatch, path, steps=120, system=None, **options):
     options.setdefault("tolerances", TOLERANCES["absolute"])
     opts = CouplingOptions(
         order=["car", "bridge"],
-        compatibility=[("car", "contact_z[0]", "bridge", "contact_w[0]"), ("car", "contact_z[1]", "bridge", "contact_w[1]")],
+        compatibility=[
+            ("car", "contact_z[0]", "bridge", "contact_w[0]"),
+            ("car", "contact_z[1]", "bridge", "contact_w[1]"),
+        ],
         compatibility_tol=1e-12,
         guarded_outputs={"car": ["b"], "bridge": ["m"]},
         **options,
@@ -202,9 +213,13 @@ def _numba():
 )
 @pytest.mark.parametrize("scheme", ["gauss_seidel", "jacobi"])
 @pytest.mark.parametrize("extrapolation", ["linear", "constant"])
-def test_the_compiled_step_iterates_like_the_plain_loop(monkeypatch, acceleration, extra, scheme, extrapolation):
+def test_the_compiled_step_iterates_like_the_plain_loop(
+    monkeypatch, acceleration, extra, scheme, extrapolation
+):
     # "warn": Jacobi with Aitken stalls at the first step (max iterations), accepted unconverged
-    options = dict(acceleration=acceleration, scheme=scheme, extrapolation=extrapolation, on_nonconvergence="warn")
+    options = dict(
+        acceleration=acceleration, scheme=scheme, extrapolation=extrapolation, on_nonconvergence="warn"
+    )
     fast, master = _run(monkeypatch, "compiled", **options, **extra)
     plain, reference = _run(monkeypatch, "plain", **options, **extra)
     _assert_identical(fast, plain)
@@ -218,6 +233,13 @@ def test_the_compiled_step_iterates_like_the_plain_loop(monkeypatch, acceleratio
     if acceleration == "iqn_ils":
         assert a.columns == b.columns
         assert np.array_equal(a.last_kept, b.last_kept) and a.last_prefix == b.last_prefix
+        # the kernel's bookkeeping of the columns, read back: that of DifferenceColumns
+        assert list(a._columns._past) == list(b._columns._past) and a._columns._current == 0
+        live = a._columns._end - a._columns._start
+        assert np.array_equal(a._columns.v(), b._columns.v()) and np.array_equal(
+            a._columns.w(), b._columns.w()
+        )
+        assert live == len(b._columns)
 
 
 @pytest.mark.parametrize("kind", ["relative", "zero_atol"])
@@ -260,7 +282,7 @@ def test_a_non_finite_output_stops_the_step_as_on_the_plain_path(monkeypatch):
 
 def test_iqn_ils_columns_grow_in_the_middle_of_a_step(monkeypatch):
     # a stiffer contact: ~10 iterations a step, 8 reused steps: far more than the 16 rows at first
-    system = lambda: _system(stiffness=4.0e7)  # noqa: E731
+    system = lambda: _system(stiffness=4.0e7)
     options = dict(acceleration="iqn_ils", iqn_reuse=8, iqn_filter=0.0, system=system)
     fast, master = _run(monkeypatch, "compiled", steps=60, **options)
     plain, reference = _run(monkeypatch, "plain", steps=60, **options)

@@ -49,7 +49,7 @@ class TextbookIQNILS(IQNILS):
             return x + self.initial_relaxation * residual
         weights = self.scaling.weights
         qr = qr_filter(np.array(v_cols).T * weights[:, None], self.filter_threshold)
-        self._last_kept, self.last_prefix = qr.kept, qr.prefix
+        self._last_kept, self._last_prefix = qr.kept, qr.prefix
         if qr.kept.size == 0:
             return x + self.initial_relaxation * residual
         alpha = qr.solve(-weights * residual)
