@@ -14,12 +14,14 @@ numba missing, an acceleration or norm other than the bundled ones, a scaled fee
 from __future__ import annotations
 
 from collections import deque
+from types import ModuleType
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from cosim.acceleration import IQNILS, AitkenRelaxation, ConstantRelaxation
 from cosim.acceleration.compiled import kernels
+from cosim.acceleration.iqn_ils import DifferenceColumns
 from cosim.convergence import CompatibilityNorm, ResidualNorm
 from cosim.extrapolation import ORDERS
 
@@ -30,8 +32,8 @@ if TYPE_CHECKING:
 class CompiledStep:
     """The float and int state of `iteration_kernel` for one scheme, and the Python around its calls."""
 
-    def __init__(self, scheme: CouplingScheme, k):
-        self.k = k  # the kernel module
+    def __init__(self, scheme: CouplingScheme, k: ModuleType):
+        self.k = k  # the kernel module (cosim.acceleration.iteration_kernel)
         sweep = scheme.sweep
         acceleration = scheme.acceleration
         m = int(scheme.iterated.size)
@@ -46,7 +48,7 @@ class CompiledStep:
         for q, group in enumerate(scaling._groups):
             groups[group] = q
         self.fs = fs = np.zeros(k.F_BLOCKS + k.N_BLOCKS * m)
-        reuse = acceleration.reuse if type(acceleration) is IQNILS else 0
+        reuse = acceleration.reuse if isinstance(acceleration, IQNILS) else 0
         self._ring = k.I_HEADER + 2 * npairs + m
         self.ints = ints = np.zeros(self._ring + reuse + 1, dtype=np.int64)
         ints[k.I_M], ints[k.I_NREAD] = m, nread
@@ -70,17 +72,19 @@ class CompiledStep:
         weights[:] = scaling.weights
         scaling.weights = weights
         ints[k.I_READY] = 1 if scaling._ready else 0
-        self.columns = None
-        if type(acceleration) is ConstantRelaxation:
+        self.iqn: IQNILS | None = None
+        self.columns: DifferenceColumns | None = None
+        if isinstance(acceleration, ConstantRelaxation):
             ints[k.I_KIND] = k.KIND_CONSTANT
             fs[k.F_OMEGA] = acceleration.relaxation
-        elif type(acceleration) is AitkenRelaxation:
+        elif isinstance(acceleration, AitkenRelaxation):
             ints[k.I_KIND] = k.KIND_AITKEN
             fs[k.F_OMEGA] = acceleration.initial
             fs[k.F_AITKEN : k.F_AITKEN + 3] = acceleration._state
             acceleration._state = fs[k.F_AITKEN : k.F_AITKEN + 3]
             acceleration._last = self._block(k.B_LAST)
         else:
+            assert isinstance(acceleration, IQNILS)
             ints[k.I_KIND] = k.KIND_IQN
             fs[k.F_OMEGA], fs[k.F_THRESHOLD] = acceleration.initial_relaxation, acceleration.filter_threshold
             acceleration._relaxation = fs[k.F_OMEGA : k.F_OMEGA + 2]
@@ -91,7 +95,7 @@ class CompiledStep:
             self._grow()
             acceleration._sync = self.sync  # its bookkeeping lives in `ints` from now on
         self.vw = self.columns._vw if self.columns is not None else np.empty((2, 1, 1))
-        self.kept = acceleration._kept if self.columns is not None else np.empty(1, dtype=np.intp)
+        self.kept = self.iqn._kept if self.iqn is not None else np.empty(1, dtype=np.intp)
 
     @classmethod
     def build(cls, scheme: CouplingScheme) -> CompiledStep | None:
@@ -133,22 +137,27 @@ class CompiledStep:
 
     def grow(self) -> None:
         """Room in front of the IQN-ILS columns (the kernel asked: NEED_ROOM)."""
-        k, ints, columns = self.k, self.ints, self.columns
+        k, ints, columns, iqn = self.k, self.ints, self.columns, self.iqn
+        assert columns is not None and iqn is not None
         columns._start, columns._end = int(ints[k.I_START]), int(ints[k.I_END])
         self._grow()
-        self.vw, self.kept = columns._vw, self.iqn._kept
+        self.vw, self.kept = columns._vw, iqn._kept
 
     def _grow(self) -> None:
-        k, columns, m = self.k, self.columns, self.m
+        k, columns, iqn, m = self.k, self.columns, self.iqn, self.m
+        assert columns is not None and iqn is not None
         if columns._start == 0 or columns._vw.shape[2] != m:
             columns._make_room(m)
-        self.iqn._kept = np.empty(columns._vw.shape[1], dtype=np.intp)
+        kept = np.zeros(columns._vw.shape[1], dtype=np.intp)  # room for every live column
+        kept[: min(kept.size, iqn._kept.size)] = iqn._kept[: kept.size]  # the last filter's, still read
+        iqn._kept = kept
         self.ints[k.I_START], self.ints[k.I_END] = columns._start, columns._end
 
     def sync(self) -> None:
         """IQN-ILS: its Python bookkeeping (DifferenceColumns' bounds, the last filter's columns) from
         `ints`, where the kernel keeps it (IQNILS calls this before answering `columns`, `last_kept`)."""
         k, ints, columns, iqn = self.k, self.ints.tolist(), self.columns, self.iqn
+        assert columns is not None and iqn is not None
         columns._start, columns._end, columns._current = ints[k.I_START], ints[k.I_END], ints[k.I_CURRENT]
         head, count, size = ints[k.I_PAST_HEAD], ints[k.I_PAST_COUNT], ints[k.I_REUSE] + 1
         ring = ints[self._ring :]
