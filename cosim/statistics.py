@@ -106,16 +106,18 @@ class RunStatistics:
     unconverged_times: list[float] = field(default_factory=list)
 
     def record(self, stats: StepStats) -> None:
+        """Add one step (comparisons where max() was: max(a, b) is b only if b > a, NaN never wins)."""
         self.steps += 1
-        self.iterations += stats.iterations
-        self.max_iterations = max(self.max_iterations, stats.iterations)
-        self.max_residual = max(self.max_residual, stats.residual)
-        if not math.isnan(stats.compatibility):
-            self.max_compatibility = (
-                stats.compatibility
-                if math.isnan(self.max_compatibility)
-                else max(self.max_compatibility, stats.compatibility)
-            )
+        iterations, residual, compatibility = stats.iterations, stats.residual, stats.compatibility
+        self.iterations += iterations
+        if iterations > self.max_iterations:
+            self.max_iterations = iterations
+        if residual > self.max_residual:
+            self.max_residual = residual
+        if compatibility == compatibility:  # not NaN
+            largest = self.max_compatibility
+            if largest != largest or compatibility > largest:
+                self.max_compatibility = compatibility
         self.rollbacks += stats.rollbacks
         if not stats.converged:
             self.unconverged_steps += 1

@@ -92,6 +92,7 @@ class CouplingScheme(ABC):
         self.read = self.sweep.read  # every instance's outputs of the last sweep, side by side
         self._take = self.sweep.iterated  # `iterated` as a slice where it steps evenly
         self._compiled = CompiledStep.build(self)  # None: the plain loop below
+        self._timed = bool(self.sweep._timed)  # instances whose inputs start the next step
 
     @property
     def outputs(self) -> dict[str, np.ndarray]:
@@ -260,13 +261,13 @@ class CouplingScheme(ABC):
         if status == k.LINALG:
             raise np.linalg.LinAlgError(f"IQN-ILS least squares failed (LAPACK info {-int(ints[k.I_K])})")
         residual, compat = c.residual()
-        ok = status == k.CONVERGED
-        stats = self._outcome(
-            step_index, t_end, iterations, residual, compat, ok, "" if ok else f"step {step_index}"
-        )
-        if not ok:
-            k.accept(work, fs, ints)  # accepted unconverged (on_nonconvergence="warn")
-        self._accept_inputs()
+        if status == k.CONVERGED:  # `_outcome` of a converged step, made here
+            stats = StepStats(step_index, t_end, iterations, residual, compat, iterations - 1, True, False)
+        else:
+            stats = self._outcome(step_index, t_end, iterations, residual, compat, False, f"step {step_index}")
+            k.accept(work, fs, ints)  # accepted unconverged (on_nonconvergence="warn"), else raised
+        if self._timed:
+            self._accept_inputs()
         return stats
 
     def _not_converged(self, stats: StepStats, what: str) -> None:
