@@ -170,10 +170,13 @@ def accept(work, fs, ints):
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def predict(x, fs, ints, t_end):
-    """Extrapolation.predict(t_end) into x (False without any accepted value); starts the step."""
+    """Extrapolation.predict(t_end) into x; starts the step. Returns 1, or 0 without any accepted
+    value, or -1 where the plain path's (t_end − t1) / (t1 − t0) divides by zero (nothing done)."""
     m = ints[I_M]
     if ints[I_NHIST] == 0:
-        return False
+        return 0
+    if ints[I_NHIST] >= 2 and fs[F_T1] - fs[F_T0] == 0.0:
+        return -1
     fs[F_TEND] = t_end
     ints[I_IT] = 0
     history = _block(fs, m, B_HISTORY, 2)
@@ -186,7 +189,7 @@ def predict(x, fs, ints, t_end):
         for i in range(m):
             a = history[m + i]
             x[i] = a + (a - history[i]) * factor
-    return True
+    return 1
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

@@ -237,8 +237,13 @@ class CouplingScheme(ABC):
         t_end = t + h
         signals = self.graph.signal_values(t_end)
         work, fs, ints, x = c.work, c.fs, c.ints, c.x
-        if not k.predict(x, fs, ints, t_end):  # the iterated entries, into the sweep's x buffer
-            raise ConfigurationError("no accepted values to extrapolate from; initialize the master first")
+        predicted = k.predict(x, fs, ints, t_end)  # the iterated entries, into the sweep's x buffer
+        if predicted != 1:
+            if predicted == 0:
+                raise ConfigurationError(
+                    "no accepted values to extrapolate from; initialize the master first"
+                )
+            raise ZeroDivisionError("float division by zero")  # as Extrapolation.predict: t1 == t0
         instances = self.instances
         for inst in instances:
             inst.save_state()
@@ -264,7 +269,9 @@ class CouplingScheme(ABC):
         if status == k.CONVERGED:  # `_outcome` of a converged step, made here
             stats = StepStats(step_index, t_end, iterations, residual, compat, iterations - 1, True, False)
         else:
-            stats = self._outcome(step_index, t_end, iterations, residual, compat, False, f"step {step_index}")
+            stats = self._outcome(
+                step_index, t_end, iterations, residual, compat, False, f"step {step_index}"
+            )
             k.accept(work, fs, ints)  # accepted unconverged (on_nonconvergence="warn"), else raised
         if self._timed:
             self._accept_inputs()

@@ -307,3 +307,17 @@ def test_the_compiled_step_is_not_taken_for_a_user_strategy_or_a_scaled_feedback
     instances, connections = _system()
     opts = CouplingOptions(tolerances=TOLERANCES["absolute"], iterative=False)
     assert Master(instances, connections, [], opts).scheme._compiled is None
+
+
+def test_a_second_initialisation_fails_as_on_the_plain_path(monkeypatch):
+    # two accepted values at one time: the linear predictor divides by t1 - t0 = 0 on both paths
+    for path in ("compiled", "plain"):
+        monkeypatch.setattr(compiled, "_kernels", {})
+        monkeypatch.setenv(compiled.ENV, "numba" if path == "compiled" else "numpy")
+        instances, connections = _system()
+        master = Master(instances, connections, [], CouplingOptions(tolerances=TOLERANCES["absolute"]))
+        assert (master.scheme._compiled is not None) == (path == "compiled")
+        master.initialize(0.0, 1e-3)
+        master.initialize(0.0, 1e-3)
+        with pytest.raises(ZeroDivisionError):
+            master.step()
