@@ -339,6 +339,7 @@ class Sweep:
         # `work`: one argument); `read` and `g` are views of it
         self.work = np.zeros(size + 2 * m)
         self.read = self.work[:size]
+        self.x = self.work[size + m :]  # an iterate buffer (the compiled step iterates in place here)
         self._stages: list[_Stage] = []
         for name in self.order:
             p = graph.ports[name]
@@ -491,9 +492,57 @@ class Sweep:
                 )
             )
         self._steps = tuple(plan)
+        self._direct = self._direct_plan()
         # values_now copies a stage's outputs if all its connections are plain, else scales all of
         # them (1.0 * -0.0 + 0.0 is +0.0): g holds the same bits when its part is treated alike
         self._g_is_values = all(e.plain == e.g_plain for e in self._stages if e.to_g)
+
+    def _direct_plan(self) -> tuple | None:
+        """`_steps` for an advancing sweep at the buffer `x`, every copy a view pair made once:
+        (copies, send, do_step, read_into, out, copies to g) per stage, in `run`'s order. None where a
+        stage needs more than copies (input timing, signals, fancy indices, scaled connections)."""
+        stages = []
+        for buf, x_copy, forward, signal, send, timing, do_step, read_into, out, to_g in self._steps:
+            if timing is not None or signal is not None:
+                return None
+            copies = []
+            if x_copy is not None:
+                _, x_pos, x_idx = x_copy
+                pair = _view_pair(buf, x_pos, self.x, slice(None) if x_idx is None else x_idx)
+                if pair is None:
+                    return None
+                copies.append(pair)
+            for views, *_ in forward or ():
+                if views is None:
+                    return None
+                copies.append(views)
+            to_g_copies = ()
+            if read_into is not None and to_g is not None:
+                if to_g[0] is None:
+                    return None
+                to_g_copies = (to_g[0],)
+            stages.append((tuple(copies), send, do_step, read_into, out, to_g_copies))
+        return tuple(stages)
+
+    def advance(self, t: float, h: float) -> bool:
+        """`run(self.x, no signals, t, h, advance=True, check=False)` through the direct plan (the same
+        copies in the same order, no branches on what a stage does not need); False: no direct plan
+        (the caller runs `run`), nothing done."""
+        direct = self._direct
+        if direct is None:
+            return False
+        rollback = self.rollback
+        for copies, send, do_step, read_into, out, to_g in direct:
+            for target, source in copies:
+                target[...] = source
+            if send is not None:
+                send()
+            do_step(t, h, rollback)
+            if read_into is not None:
+                read_into(out)
+                for target, source in to_g:
+                    target[...] = source
+        return True
 
     def _merged(self, buffer: np.ndarray, forward: list) -> list:
         """Plain forward copies from several sources as one gather from `read` (e.g. 20 coaches into

@@ -247,14 +247,15 @@ class CouplingScheme(ABC):
         instances = self.instances
         for inst in instances:
             inst.save_state()
-        run, iteration = self.sweep.run, k.iteration
+        run, advance, iteration = self.sweep.run, self.sweep.advance, k.iteration
         iterations = 0
         while True:
             if iterations:
                 for inst in instances:
                     inst.restore_state()
             iterations += 1
-            run(x, signals, t, h, True, False)  # outputs checked by `iteration`
+            if not advance(t, h):  # the sweep at x (the direct plan) ...
+                run(x, signals, t, h, True, False)  # ... or the general one; outputs checked by `iteration`
             status = iteration(work, fs, ints, c.vw, c.kept)  # x: the next iterate if CONTINUE
             while status == k.NEED_ROOM:
                 c.grow()

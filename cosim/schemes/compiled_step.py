@@ -40,7 +40,7 @@ class CompiledStep:
         nread = int(sweep.read.size)
         self.m = m
         self.work = sweep.work  # read | g | x
-        self.x = sweep.work[nread + m : nread + 2 * m]
+        self.x = sweep.x  # = work[nread + m : nread + 2 * m]
         pairs = scheme.compatibility
         npairs = len(pairs.first)
         scaling = acceleration.scaling

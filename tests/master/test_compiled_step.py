@@ -224,6 +224,8 @@ def test_the_compiled_step_iterates_like_the_plain_loop(
     plain, reference = _run(monkeypatch, "plain", **options, **extra)
     _assert_identical(fast, plain)
     assert master.summary()["mean_iterations"] > 2.5  # the steps do iterate
+    # Gauss–Seidel sweeps through the direct plan (view copies), Jacobi (x gathered) through `run`
+    assert (master.scheme.sweep._direct is not None) == (scheme == "gauss_seidel")
     a, b = master.acceleration, reference.acceleration
     assert np.array_equal(a.scaling.weights, b.scaling.weights)  # taken from the same iterates
     if scheme == "jacobi":
