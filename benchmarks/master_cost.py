@@ -4,9 +4,11 @@ Two stand-in instances with the interface the master uses (`FmuInstance`/`Variab
 buffers, get/set, doStep, state save/restore) and the shape of Example 2: a "car" with 2 road
 inputs and 16 outputs (wheel positions, contact forces, contact displacements, 10 more), a
 "bridge" with 4 inputs (positions and forces) and 6 outputs (2 contact displacements, 4 more),
-coupled Gauss–Seidel with Aitken (`--acceleration iqn_ils`: the default coupling) and the Eq. 21 pairs. Their "physics" is a linear contraction
-(the bridge displacement is a flexibility times the force, the force a stiffness times the
-penetration) so that a step takes 3–4 iterations like Example 2. Every FMI-like call is a few
+coupled Gauss–Seidel with the linear predictor, the Eq. 21 pairs and the acceleration of
+`--acceleration` (aitken, the reference figure; iqn_ils is the default coupling; constant). Their
+"physics" is a linear contraction (the bridge displacement is a flexibility times the force, the
+force a stiffness times the penetration): a step takes 2 (IQN-ILS), 3 (Aitken) or 4–5 (constant)
+iterations, so per-step work weighs most in the IQN-ILS figure. Every FMI-like call is a few
 Python operations; their own cost (the same calls without the master) is measured after the run
 and subtracted, so the time per iteration is the master's. Measured is the
 process's CPU time (`time.process_time`), which a machine shared with other jobs inflates less

@@ -516,7 +516,7 @@ class Sweep:
                 if views is None:
                     return None
                 copies.append(views)
-            to_g_copies = ()
+            to_g_copies: tuple = ()
             if read_into is not None and to_g is not None:
                 if to_g[0] is None:
                     return None
