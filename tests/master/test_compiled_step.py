@@ -192,6 +192,8 @@ def _assert_identical(fast, plain):
         assert _same(f[1], p[1]) and _same(f[2], p[2]), f"step {step + 1}: norms {f[1:3]} vs {p[1:3]}"
         assert type(f[1]) is float and type(f[2]) is float  # Python floats, as the plain path gives
         assert f[3] == p[3]
+        if f[3]:  # Eq. 21 and the residual test hold for every step reported converged
+            assert f[1] <= 1.0 and (math.isnan(f[2]) or f[2] <= 1e-12), f"step {step + 1}: {f[1:3]}"
         assert np.array_equal(f[4].view(np.int64), p[4].view(np.int64)), f"step {step + 1}: outputs differ"
 
 
