@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from collections.abc import Callable, Sequence
+from time import perf_counter
 
 from cosim.acceleration import Acceleration
 from cosim.connections import Connection, SignalSource
@@ -101,11 +101,17 @@ class Master:
         if math.isnan(self.time):
             raise ConfigurationError("call Master.initialize() before step()")
         h = self.step_size if step_size is None else step_size
-        fmu_before = self._fmu_seconds()
-        wall = time.perf_counter()
+        instances = self._instance_list
+        fmu_before = 0.0  # _fmu_seconds(), inlined here and below: the master's own work per step
+        for inst in instances:
+            fmu_before += inst.stats.total_seconds
+        wall = perf_counter()
         stats = self.scheme.step(self.time, h, self.steps + 1)
-        stats.wall_seconds = time.perf_counter() - wall
-        stats.fmu_seconds = self._fmu_seconds() - fmu_before
+        stats.wall_seconds = perf_counter() - wall
+        fmu_after = 0.0
+        for inst in instances:
+            fmu_after += inst.stats.total_seconds
+        stats.fmu_seconds = fmu_after - fmu_before
         self.steps += 1
         if h == self.step_size:
             anchor_time, anchor_steps = self._anchor
@@ -151,12 +157,6 @@ class Master:
     @property
     def acceleration(self) -> Acceleration:
         return self.scheme.acceleration
-
-    def _fmu_seconds(self) -> float:
-        total = 0.0
-        for inst in self._instance_list:
-            total += inst.stats.total_seconds
-        return total
 
     def __enter__(self) -> Master:
         return self

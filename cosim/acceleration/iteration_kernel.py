@@ -60,7 +60,14 @@ I_HEADER = 23  # then the pairs (first, second: positions in read), the group of
 
 KIND_CONSTANT, KIND_AITKEN, KIND_IQN = 0, 1, 2
 NORM_ABSOLUTE, NORM_RELATIVE, NORM_RELATIVE_ZERO_ATOL = 0, 1, 2
-CONTINUE, CONVERGED, UNCONVERGED, NON_FINITE, LINALG, NEED_ROOM = 0, 1, 2, 3, 4, 5
+CONTINUE, CONVERGED, UNCONVERGED, NON_FINITE, LINALG, NEED_ROOM = (
+    0,
+    1,
+    2,
+    3,
+    4,
+    5,
+)  # CONTINUE is 0: `if status`
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

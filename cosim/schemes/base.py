@@ -248,6 +248,7 @@ class CouplingScheme(ABC):
         for inst in instances:
             inst.save_state()
         run, advance, iteration = self.sweep.run, self.sweep.advance, k.iteration
+        vw, kept = c.vw, c.kept
         iterations = 0
         while True:
             if iterations:
@@ -256,12 +257,14 @@ class CouplingScheme(ABC):
             iterations += 1
             if not advance(t, h):  # the sweep at x (the direct plan) ...
                 run(x, signals, t, h, True, False)  # ... or the general one; outputs checked by `iteration`
-            status = iteration(work, fs, ints, c.vw, c.kept)  # x: the next iterate if CONTINUE
-            while status == k.NEED_ROOM:
-                c.grow()
-                status = iteration(work, fs, ints, c.vw, c.kept)
-            if status != k.CONTINUE:
-                break
+            status = iteration(work, fs, ints, vw, kept)  # 0 (CONTINUE): x is the next iterate
+            if status:
+                while status == k.NEED_ROOM:
+                    c.grow()
+                    vw, kept = c.vw, c.kept
+                    status = iteration(work, fs, ints, vw, kept)
+                if status != k.CONTINUE:
+                    break
         if status == k.NON_FINITE:
             self.sweep._non_finite(t_end)
         if status == k.LINALG:
