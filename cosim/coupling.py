@@ -334,7 +334,12 @@ class Sweep:
             self.offsets[name] = size
             outputs = graph.ports[name].outputs
             size += len(outputs) if outputs is not None else 0
-        self.read = np.zeros(size)
+        m = len(iterated)
+        # the outputs of a sweep, G(x) and a buffer for the iterate side by side (the compiled step's
+        # `work`: one argument); `read` and `g` are views of it
+        self.work = np.zeros(size + 2 * m)
+        self.read = self.work[:size]
+        self.x = self.work[size + m :]  # an iterate buffer (the compiled step iterates in place here)
         self._stages: list[_Stage] = []
         for name in self.order:
             p = graph.ports[name]
@@ -343,7 +348,7 @@ class Sweep:
             kind = timing(graph.instances[name], p.inputs) if (timing and p.inputs is not None) else None
             self._stages.append(_Stage(graph, name, view, kind))
         self._timed = [stage for stage in self._stages if stage.timing is not None]
-        self.g = np.zeros(len(iterated))  # G(x) of the last sweep, one entry per iterated connection
+        self.g = self.work[size : size + m]  # G(x) of the last sweep, one entry per iterated connection
         self._wire(np.asarray(iterated, dtype=np.intp))
         self._plan()
         self._small_read = self.read.size <= 64  # Python floats sum faster than numpy's reduction here
@@ -487,9 +492,57 @@ class Sweep:
                 )
             )
         self._steps = tuple(plan)
+        self._direct = self._direct_plan()
         # values_now copies a stage's outputs if all its connections are plain, else scales all of
         # them (1.0 * -0.0 + 0.0 is +0.0): g holds the same bits when its part is treated alike
         self._g_is_values = all(e.plain == e.g_plain for e in self._stages if e.to_g)
+
+    def _direct_plan(self) -> tuple | None:
+        """`_steps` for an advancing sweep at the buffer `x`, every copy a view pair made once:
+        (copies, send, do_step, read_into, out, copies to g) per stage, in `run`'s order. None where a
+        stage needs more than copies (input timing, signals, fancy indices, scaled connections)."""
+        stages = []
+        for buf, x_copy, forward, signal, send, timing, do_step, read_into, out, to_g in self._steps:
+            if timing is not None or signal is not None:
+                return None
+            copies = []
+            if x_copy is not None:
+                _, x_pos, x_idx = x_copy
+                pair = _view_pair(buf, x_pos, self.x, slice(None) if x_idx is None else x_idx)
+                if pair is None:
+                    return None
+                copies.append(pair)
+            for views, *_ in forward or ():
+                if views is None:
+                    return None
+                copies.append(views)
+            to_g_copies: tuple = ()
+            if read_into is not None and to_g is not None:
+                if to_g[0] is None:
+                    return None
+                to_g_copies = (to_g[0],)
+            stages.append((tuple(copies), send, do_step, read_into, out, to_g_copies))
+        return tuple(stages)
+
+    def advance(self, t: float, h: float) -> bool:
+        """`run(self.x, no signals, t, h, advance=True, check=False)` through the direct plan (the same
+        copies in the same order, no branches on what a stage does not need); False: no direct plan
+        (the caller runs `run`), nothing done."""
+        direct = self._direct
+        if direct is None:
+            return False
+        rollback = self.rollback
+        for copies, send, do_step, read_into, out, to_g in direct:
+            for target, source in copies:
+                target[...] = source
+            if send is not None:
+                send()
+            do_step(t, h, rollback)
+            if read_into is not None:
+                read_into(out)
+                for target, source in to_g:
+                    target[...] = source
+        return True
 
     def _merged(self, buffer: np.ndarray, forward: list) -> list:
         """Plain forward copies from several sources as one gather from `read` (e.g. 20 coaches into
@@ -506,8 +559,13 @@ class Sweep:
         gather = (self.read, as_index(np.concatenate(to)), as_index(np.concatenate(at)), None, None, True)
         return [gather] + [entry for entry in forward if not entry[5]]
 
-    def run(self, x: np.ndarray, signals: np.ndarray, t: float, h: float, advance: bool) -> np.ndarray:
-        """Evaluate the fixed-point map once at iterate `x`; returns G(x) (a buffer the next sweep reuses)."""
+    def run(
+        self, x: np.ndarray, signals: np.ndarray, t: float, h: float, advance: bool, check: bool = True
+    ) -> np.ndarray:
+        """Evaluate the fixed-point map once at iterate `x`; returns G(x) (a buffer the next sweep reuses).
+
+        Unless `check` is False (the compiled step checks `read` itself), a non-finite output raises
+        NonFiniteOutputError and `read_list` is refreshed."""
         g = self.g
         rollback = self.rollback
         for buf, x_copy, forward, signal, send, timing, do_step, read_into, out, to_g in self._steps:
@@ -546,6 +604,8 @@ class Sweep:
                         g[g_pos] = out[g_out]
                     else:
                         g[g_pos] = g_scale * out[g_out] + g_offset
+        if not check:
+            return g
         read = self.read  # one sum (NaN/inf propagate); the per-variable search only on failure
         if self._small_read:
             self.read_list = listed = read.tolist()  # also what the Eq. 21 pairs are measured on
