@@ -1,7 +1,7 @@
 """What differs between FMI 2.0 and FMI 3.0 co-simulation, behind one small interface per version.
 
 `FmuInstance` (cosim/fmu.py) talks to an adapter: instantiate, the raw get/set of reals by value
-reference, doStep, get/set/free/serialise the FMU state, input derivatives, the initialisation
+reference (laid out once per variable group, `real_transfers`), doStep, get/set/free/serialise the FMU state, input derivatives, the initialisation
 calls, typed parameter setters and the status names. The raw functions are FMPy's ctypes
 functions, exposed as attributes so the hot path calls them without a Python layer in between.
 """
@@ -87,6 +87,13 @@ class FmiAdapter:
     def real_args(self, vrs: Any, n_vr: int, buffer: Any, n_values: int) -> tuple:
         """Arguments of get_reals/set_reals for these value references and value buffer."""
         raise NotImplementedError
+
+    def real_transfers(self, vrs: Any, n_vr: int, buffer: Any, n_values: int) -> tuple:
+        """(get, its arguments, set, its arguments) of one variable group, laid out once:
+        get(*arguments) fills `buffer` with the values of `vrs`, set(*arguments) sends them from
+        it; both return the FMI status. Here the raw getter and setter of the FMI version."""
+        args = self.real_args(vrs, n_vr, buffer, n_values)
+        return self.get_reals, args, self.set_reals, args
 
     def new_state(self) -> Any:
         raise NotImplementedError

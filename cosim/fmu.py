@@ -27,7 +27,7 @@ from cosim.errors import FmuError
 from cosim.fmi_adapters import FmiAdapter, LogSink, adapter_class
 from cosim.model_description import PARAMETER_CAUSALITIES, REAL_TYPES, ModelDescriptionView
 from cosim.pythonfmu_runtime import InProcessAdapter, is_pythonfmu
-from cosim.statistics import CallCounter, CallStats
+from cosim.statistics import CallStats
 
 LOG_LINES = 20
 
@@ -479,21 +479,23 @@ class VariableGroup:
         self._identity = total == len(index) and np.array_equal(index, np.arange(total))
         self._index = index
         self._partial = len(set(positions)) < total
-        adapter = instance.adapter
-        self._get, self._set = adapter.get_reals, adapter.set_reals
         self._stats = instance.stats
         self._get_count, self._set_count = self._stats.counter("get"), self._stats.counter("set")
-        self._args = adapter.real_args(self._vr, self._n_vr, self._buffer, total)
+        # the adapter's calls for this group, laid out once: the raw FMI functions with the ctypes
+        # arrays, or in-process the slave's array protocol or its list contract
+        self._get, self._get_args, self._set, self._set_args = instance.adapter.real_transfers(
+            self._vr, self._n_vr, self._buffer, total
+        )
         self.view = self._view if self._identity else None  # identity groups: write inputs here, then flush()
 
     def get(self) -> np.ndarray:
         """Current values, in the order of `names` (a new array)."""
-        self._transfer(self._get_count, self._get)
+        self._fetch()
         return self._view.copy() if self._identity else self._view[self._index]
 
     def read_into(self, out: np.ndarray) -> None:
         """Current values, in the order of `names`, written into `out` (no new array)."""
-        self._transfer(self._get_count, self._get)
+        self._fetch()
         if self._identity:
             out[:] = self._view
         else:
@@ -505,21 +507,33 @@ class VariableGroup:
             self._view[:] = values
         else:
             if self._partial:
-                self._transfer(self._get_count, self._get)
+                self._fetch()
             self._view[self._index] = values
-        self._transfer(self._set_count, self._set)
+        self.flush()
 
     def flush(self) -> None:
         """Write the values placed in `view` (identity groups only): set() without the copy."""
-        self._transfer(self._set_count, self._set)
-
-    def _transfer(self, count: CallCounter, function) -> None:
         start = perf_counter()
-        status = function(*self._args)
-        self._stats.tally(count, perf_counter() - start)
+        status = self._set(*self._set_args)
+        seconds = perf_counter() - start
+        count = self._set_count  # CallStats.tally, inlined (see _fetch)
+        count.calls += 1
+        count.seconds += seconds
+        self._stats.total_seconds += seconds
         if status > 1:
-            kind = "get" if count is self._get_count else "set"
-            self.instance._fail(status, f"{kind} of {', '.join(self.names)}")
+            self.instance._fail(status, f"set of {', '.join(self.names)}")
+
+    def _fetch(self) -> None:
+        """The FMU's current values into the group's buffer."""
+        start = perf_counter()
+        status = self._get(*self._get_args)
+        seconds = perf_counter() - start
+        count = self._get_count  # CallStats.tally without its call: counted and timed, as documented there
+        count.calls += 1
+        count.seconds += seconds
+        self._stats.total_seconds += seconds
+        if status > 1:
+            self.instance._fail(status, f"get of {', '.join(self.names)}")
 
     def __len__(self) -> int:
         return self.size

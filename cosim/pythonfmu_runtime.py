@@ -37,6 +37,7 @@ import numpy as np
 from cosim.fmi_adapters import STATUS_NAMES, Fmi2Adapter, LogSink
 
 OK, DISCARD, FATAL = 0, 2, 4
+ARRAY_PROTOCOL = "cosim_real_arrays"  # the slave method of the array protocol (InProcessAdapter.real_arrays)
 _CLASS_NAME = re.compile(r"<class '[^']+\.([^']+)'")
 
 
@@ -173,6 +174,26 @@ def _set_reals(slave: PythonFmuSlave, vrs: list, view: np.ndarray) -> int:
     return OK
 
 
+def _read_array(slave: PythonFmuSlave, read: Callable[[], None]) -> int:
+    try:
+        read()
+    except Exception as exc:
+        return slave.failed("getReal", exc)
+    if slave.queue:
+        slave.forward_log()
+    return OK
+
+
+def _write_array(slave: PythonFmuSlave, write: Callable[[], None]) -> int:
+    try:
+        write()
+    except Exception as exc:
+        return slave.failed("setReal", exc)
+    if slave.queue:
+        slave.forward_log()
+    return OK
+
+
 def _do_step(slave: PythonFmuSlave, t: float, h: float, no_prior: int) -> int:
     try:
         ok = slave.obj.do_step(t, h)
@@ -219,6 +240,7 @@ class InProcessAdapter(Fmi2Adapter):
     typed setters, state serialisation); only the hot-path functions differ."""
 
     runtime = "in-process"
+    use_arrays = True  # the array protocol where the slave offers it (tests compare with it off)
     input_derivatives = False  # pythonfmu has no fmi2SetRealInputDerivatives
     frees_states = False  # a state is a Python object: the snapshot replaced is garbage-collected
     state_ref = staticmethod(_same)
@@ -240,6 +262,36 @@ class InProcessAdapter(Fmi2Adapter):
 
     def real_args(self, vrs: Any, n_vr: int, buffer: Any, n_values: int) -> tuple:
         return (self.slave, list(vrs)[:n_vr], np.ctypeslib.as_array(buffer)[:n_values])
+
+    def real_transfers(self, vrs: Any, n_vr: int, buffer: Any, n_values: int) -> tuple:
+        """The slave's array protocol for this group where it offers it (`cosim_real_arrays`),
+        else pythonfmu's list contract (`get_real(list)` → list, `set_real(list, list)`)."""
+        args = self.real_args(vrs, n_vr, buffer, n_values)
+        arrays = self.real_arrays(args[1], args[2]) if self.use_arrays else None
+        if arrays is None:
+            return self.get_reals, args, self.set_reals, args
+        read, write = arrays
+        return _read_array, (self.slave, read), _write_array, (self.slave, write)
+
+    def real_arrays(
+        self, vrs: list, view: np.ndarray
+    ) -> tuple[Callable[[], None], Callable[[], None]] | None:
+        """(read, write) that the slave object offers for value references `vrs` and the float64
+        array `view` (one value each), or None: `cosim_real_arrays(vrs, view)` of a slave that has
+        it (docs/interface.md, "FMI runtimes"). A slave whose offer fails or answers something else
+        keeps the list contract."""
+        offer = getattr(self.slave.obj, ARRAY_PROTOCOL, None)
+        if offer is None or len(view) != len(vrs):
+            return None
+        try:
+            arrays = offer(list(vrs), view)
+        except Exception:
+            arrays = None
+        if self.slave.queue:
+            self.slave.forward_log()
+        if isinstance(arrays, tuple) and len(arrays) == 2 and all(callable(f) for f in arrays):
+            return arrays
+        return None
 
     def new_state(self) -> list:
         return [None]

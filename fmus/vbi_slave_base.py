@@ -225,6 +225,49 @@ class SlaveBase(Fmi2Slave):
         except Exception as err:
             self._log_error(f"setReal failed: {err!r}")
 
+    # The array protocol of the in-process runtime (cosim/pythonfmu_runtime.py, docs/interface.md
+    # "FMI runtimes"): the host lays out a group of value references and a float64 array once and
+    # then moves the values through the array, without lists and per-call look-ups.
+
+    array_transfers = False  # a subclass opts in with True (its get_real/set_real must be these)
+
+    def cosim_real_arrays(self, vrs, values):
+        """(read, write) for the Reals `vrs` and the float64 array `values` (one slot per value
+        reference), or None where this class does not offer them: read() puts into `values` what
+        get_real(vrs) would return, write() does what set_real(vrs, values.tolist()) would, with
+        the same side effects (initialisation on read, log lines), because whatever is not the
+        master's plain path (stale outputs before stepping, a variable that is not an input while
+        stepping) goes through get_real / set_real themselves."""
+        cls = type(self)
+        if not (
+            cls.array_transfers and cls.get_real is SlaveBase.get_real and cls.set_real is SlaveBase.set_real
+        ):
+            return None
+        vrs = [int(vr) for vr in vrs]
+        try:
+            index, all_real, all_inputs, _ = self._lookup(vrs)
+        except ValueError:
+            return None  # an unknown value reference: the list path logs it at every call
+        if not all_real or values.dtype != np.float64 or values.shape != (len(vrs),):
+            return None
+        index = index.copy()  # the host keeps it; the cache may drop its own
+        reals = self._reals  # allocated once: restoring a state copies into it
+        take = reals.take
+
+        def read() -> None:
+            if self._outputs_stale and self._phase != STEPPING:
+                values[:] = self.get_real(vrs)  # may initialise first, as a getReal does
+            else:
+                take(index, None, values, "clip")  # `index` is in range: clip never clips
+
+        def write() -> None:
+            if all_inputs and self._phase == STEPPING:
+                reals[index] = values
+            else:
+                self.set_real(vrs, values.tolist())
+
+        return read, write
+
     def _lookup(self, vrs) -> tuple[np.ndarray, bool, bool, bool]:
         """(index array, all Real?, all inputs?, all settable before stepping?) of a list of value
         references, cached: a master sets and gets the same lists every step."""
@@ -372,7 +415,7 @@ class SlaveBase(Fmi2Slave):
     def _set_fmu_state(self, state):
         try:
             phase, reals, others, stale, error, parameters, model, extra = state
-            np.copyto(self._reals, reals)
+            self._reals[...] = reals  # np.copyto's bits, without its dispatch
             if others is not self._others:
                 self._ints.update(others[0])
                 self._strings.update(others[1])

@@ -85,6 +85,7 @@ class VbiBridge(SlaveBase):
     """
 
     parameters_class = BridgeParameters
+    array_transfers = True  # the in-process runtime moves Reals through arrays (SlaveBase.cosim_real_arrays)
 
     author = "vbi-cosim"
     description = (

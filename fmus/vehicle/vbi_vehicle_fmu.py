@@ -210,6 +210,8 @@ class VehicleSlave(SlaveBase):
 class VbiVehicle(VehicleSlave):
     """Multi-axle vehicle (moving vehicle / moving mass / moving force) for vehicle-bridge interaction."""
 
+    array_transfers = True  # the in-process runtime moves Reals through arrays (SlaveBase.cosim_real_arrays)
+
     author = "vbi-cosim"
     description = (
         "Vehicle for vehicle-bridge interaction: rigid body with pitch on n axles, moving mass, moving force"
