@@ -67,6 +67,9 @@ class FmiAdapter:
     SLAVE: Any = None  # FMPy's slave class
     state_ref: Callable[[Any], Any] = staticmethod(ctypes.byref)  # what get/free_state take
     frees_states = True  # a saved state must be freed before the next is saved (FMU memory)
+    # get_state(component, state_ref(s)) may be given the last saved state `s` again and replaces
+    # its snapshot (FmuInstance then keeps one state object for good); False: a new one each time
+    overwrites_states = False
 
     @classmethod
     def instantiate(cls, md: Any, unzip: str, name: str, log: LogSink) -> Any:

@@ -180,6 +180,8 @@ class FmuInstance:
         self._new_state = adapter.new_state
         self._state_ref = adapter.state_ref
         self._frees_states = adapter.frees_states
+        if adapter.overwrites_states:  # the state object of the last save is reused
+            self.save_state = self._save_state_over  # type: ignore[method-assign]
 
     # ---------------------------------------------------------------- loading
 
@@ -305,7 +307,11 @@ class FmuInstance:
         """doStep(t, h); `rollback` = the master may restore an earlier state afterwards."""
         start = perf_counter()
         status = self._raw_do_step(self._component, t, h, 0 if rollback else 1)
-        self.stats.tally(self._step_count, perf_counter() - start)
+        seconds = perf_counter() - start
+        count = self._step_count  # CallStats.tally, inlined (VariableGroup._fetch)
+        count.calls += 1
+        count.seconds += seconds
+        self.stats.total_seconds += seconds
         if status > 1:
             self._step_failed(status, t, h)
 
@@ -339,11 +345,33 @@ class FmuInstance:
             self._check(status, "getFMUstate")
         self._state = state
 
+    def _save_state_over(self) -> None:
+        """save_state of an adapter that overwrites a saved state (`FmiAdapter.overwrites_states`,
+        what fmi2GetFMUstate does with an existing state): the one snapshot is replaced in place,
+        nothing is allocated or freed. A failed call leaves the previous snapshot."""
+        state = self._state
+        if state is None:
+            state = self._new_state()
+        start = perf_counter()
+        status = self._raw_get_state(self._component, state)
+        seconds = perf_counter() - start
+        count = self._get_state_count  # CallStats.tally, inlined
+        count.calls += 1
+        count.seconds += seconds
+        self.stats.total_seconds += seconds
+        if status > 1:
+            self._check(status, "getFMUstate")
+        self._state = state
+
     def restore_state(self) -> None:
         """Restore the snapshot of the last save_state (it stays valid for further restores)."""
         start = perf_counter()
         status = self._raw_set_state(self._component, self._state)
-        self.stats.tally(self._set_state_count, perf_counter() - start)
+        seconds = perf_counter() - start
+        count = self._set_state_count  # CallStats.tally, inlined
+        count.calls += 1
+        count.seconds += seconds
+        self.stats.total_seconds += seconds
         if status > 1:
             self._check(status, "setFMUstate")
 

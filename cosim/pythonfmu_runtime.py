@@ -243,6 +243,7 @@ class InProcessAdapter(Fmi2Adapter):
     use_arrays = True  # the array protocol where the slave offers it (tests compare with it off)
     input_derivatives = False  # pythonfmu has no fmi2SetRealInputDerivatives
     frees_states = False  # a state is a Python object: the snapshot replaced is garbage-collected
+    overwrites_states = True  # a state is a holder [snapshot]: _get_state puts the new snapshot in it
     state_ref = staticmethod(_same)
 
     def __init__(self, slave: PythonFmuSlave):
