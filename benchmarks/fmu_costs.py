@@ -6,7 +6,7 @@
     python benchmarks/fmu_costs.py --against /tmp/before   # and the code of another checkout,
                                                             # alternated in the same run
 
-Not a test. Three figures, each a ratio of runs made in this one process (the machine is shared):
+Not a test. Four figures, each a ratio of runs made in this one process (the machine is shared):
 
 1. `calls`: per-call cost (µs) of the bridge FMU's doStep, getReal, setReal, get/set/free FMU state
    through the master (`cosim.master.Master`, FMPy, pythonfmu) on Example 2 on ballast, and the
@@ -16,14 +16,19 @@ Not a test. Three figures, each a ratio of runs made in this one process (the ma
    on a 3-span bridge, and the cost per contact per iteration (difference / 76 / iterations).
 3. `process`: Example 2 on ballast as a whole process (`python -m cosim run`) against
    `benchmarks/monolithic.py` as a whole process (interpreter start, imports, solve), medians of
-   paired runs.
+   paired runs: wall seconds and CPU seconds (user + system of the child, steadier when the
+   machine is loaded).
+4. `transfers`: CPU µs per call of the car's and the bridge's get/set of the coupled Reals and
+   save/restore of their states on Example 2 (the groups the master lays out), and per step.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -142,6 +147,57 @@ def core_costs(repeats: int = 2000, n_contacts: int = 2) -> dict:
     }
 
 
+def transfer_costs(repeats: int = 20000, steps: int = 500) -> dict:
+    """CPU µs per call of the transfers and state calls of Example 2's car and bridge, through the
+    groups the master lays out (its outputs read, its inputs sent) and `FmuInstance.save_state` /
+    `restore_state`, in the runtime of this process ($COSIM_FMI_RUNTIME); and per step, with the
+    calls per step of `steps` coupled steps (after WARM_UP). CPU time, minimum of 5 repeats: the
+    machine is shared."""
+    system = CoupledSystem(systems.example2())
+    instances = system.plan.instantiate()
+    master = None
+    try:
+        master = Master(instances, system.plan.connections, system.plan.signals, system.options())
+        master.initialize(system.case.scenario.simulation.start_time, system.dt)
+        for _ in range(WARM_UP):
+            master.step()
+        before = {i.name: dict(i.stats.calls) for i in instances}
+        for _ in range(steps):
+            master.step()
+        per_step_calls = {
+            i.name: {k: (n - before[i.name][k]) / steps for k, n in i.stats.calls.items()} for i in instances
+        }
+        out: dict = {}
+        for inst in instances:
+            ports = master.scheme.graph.ports[inst.name]
+            outputs, inputs, values = ports.outputs, ports.inputs, np.zeros(len(ports.outputs))
+            calls = {
+                "get": lambda: outputs.read_into(values),
+                "set": inputs.flush if inputs.view is not None else lambda: inputs.set(ports.input_buffer),
+                "get_state": inst.save_state,
+                "set_state": inst.restore_state,
+            }
+            inst.save_state()
+            row: dict = {"runtime": inst.runtime}
+            per_step = 0.0
+            for kind, call in calls.items():
+                best = math.inf
+                for _ in range(5):
+                    t0 = time.process_time()
+                    for _ in range(repeats):
+                        call()
+                    best = min(best, time.process_time() - t0)
+                row[f"{kind}_us"] = 1e6 * best / repeats
+                row[f"{kind}_calls_per_step"] = per_step_calls[inst.name][kind]
+                per_step += row[f"{kind}_us"] * row[f"{kind}_calls_per_step"]
+            row["per_step_us"] = per_step
+            out[inst.name] = row
+        out["per_step_us"] = sum(row["per_step_us"] for row in out.values())
+        return out
+    finally:
+        close_run(master, instances)
+
+
 def coach_train(n_coaches: int, steps: int = 100, dt: float = 1e-3, speed: float = 20.0) -> dict:
     """`n_coaches` four-axle coaches (one vehicle FMU each) on a 3-span bridge, every axle on it."""
     run = speed * dt * steps
@@ -191,6 +247,12 @@ def _tree_links(tree: str) -> str:
     return str(links)
 
 
+def _children_cpu() -> float:
+    """User + system CPU seconds of the waited-for child processes so far."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
 def process_study(repeats: int, against: str | None = None) -> dict:
     """Whole processes, paired: `python -m cosim run` of Example 2 on ballast vs the monolithic solve
     (and vs the same run with the code of `against`, if given)."""
@@ -200,6 +262,7 @@ def process_study(repeats: int, against: str | None = None) -> dict:
         "mo.solve(*systems.monolithic_example2(systems.example2()))"
     )
     runs: dict[str, list[float]] = {"cosim": [], "monolithic": [], "before": []}
+    cpu: dict[str, list[float]] = {"cosim": [], "monolithic": [], "before": []}  # user + system
     with tempfile.TemporaryDirectory() as out:
         arguments = ["run", str(scenario), "--case", systems.EXAMPLE2_CASE, "--no-plots", "-q", "-o", out]
         commands = {"cosim": _cosim_command(None) + arguments, "monolithic": [sys.executable, "-c", mono]}
@@ -207,13 +270,18 @@ def process_study(repeats: int, against: str | None = None) -> dict:
             commands["before"] = _cosim_command(against) + arguments
         for _ in range(repeats):
             for label, command in commands.items():
+                cpu0 = _children_cpu()
                 t0 = time.perf_counter()
                 subprocess.run(command, cwd=ROOT, check=True, capture_output=True, env=os.environ.copy())
                 runs[label].append(time.perf_counter() - t0)
+                cpu[label].append(_children_cpu() - cpu0)
     result = {f"{k}_s": statistics.median(v) for k, v in runs.items() if v}
+    result.update({f"{k}_cpu_s": statistics.median(v) for k, v in cpu.items() if v})
     result["ratio_to_monolithic"] = result["cosim_s"] / result["monolithic_s"]
+    result["cpu_ratio_to_monolithic"] = result["cosim_cpu_s"] / result["monolithic_cpu_s"]
     if against is not None:
         result["before_to_monolithic"] = result["before_s"] / result["monolithic_s"]
+        result["before_cpu_to_monolithic"] = result["before_cpu_s"] / result["monolithic_cpu_s"]
     result["runs"] = repeats
     return result
 
@@ -227,6 +295,8 @@ def _measure(only: list[str], quick: bool) -> dict:
         result["example2"] = bridge_calls(systems.example2(), steps)
     if "contacts" in only:
         result["contacts"] = contacts_study(50 if quick else 200)
+    if "transfers" in only:
+        result["transfers"] = transfer_costs(2000 if quick else 20000, 100 if quick else 500)
     return result
 
 
@@ -275,6 +345,11 @@ def table(before: dict, after: dict) -> str:
         ("bridge per step, 20 coaches", ("contacts", "twenty_coaches", "bridge_per_step_us")),
         ("doStep per contact per iteration", ("contacts", "do_step_us_per_contact_per_iteration")),
     ]
+    for name in ("car", "bridge"):
+        for label, kind in (("getReal", "get"), ("setReal", "set"), ("getFMUstate", "get_state")):
+            rows.append((f"{name} {label} (CPU)", ("transfers", name, f"{kind}_us")))
+        rows.append((f"{name} setFMUstate (CPU)", ("transfers", name, "set_state_us")))
+    rows.append(("car + bridge transfers and states per step (CPU)", ("transfers", "per_step_us")))
     lines = ["| µs per call | before | after | after/before |", "|---|---|---|---|"]
     for label, path in rows:
         try:
@@ -290,7 +365,7 @@ def table(before: dict, after: dict) -> str:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--only", nargs="*", default=["calls", "contacts", "process"])
+    parser.add_argument("--only", nargs="*", default=["calls", "contacts", "transfers", "process"])
     parser.add_argument("--json", type=Path)
     parser.add_argument("--tree", help="measure another checkout's code (used by --against)")
     parser.add_argument("--against", help="a checkout of the code before: measured in the same run")
