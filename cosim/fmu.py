@@ -3,7 +3,9 @@
 The model description is read and checked before anything is loaded (names through
 `cosim.model_description`); what differs between FMI 2 and 3 is in `cosim.fmi_adapters`. Hot-path
 calls (get/set of coupled reals, doStep, state save/restore) go straight to the raw ctypes functions
-with value-reference and value arrays built once; every call is counted and timed in `stats`.
+with value-reference and value arrays built once (in-process: to the slave's array protocol or its
+list contract, `cosim.pythonfmu_runtime`); every call is counted and timed in `stats`, with the
+tally inlined (two clock reads a call: the master-overhead figure needs the FMU side of each).
 """
 
 from __future__ import annotations
@@ -469,8 +471,9 @@ class FmuInstance:
 class VariableGroup:
     """Real variables of one instance read or written together in one raw FMI call.
 
-    Value references and the ctypes value buffer are built once; get/set exchange numpy arrays
-    through a numpy view of that buffer (no per-variable Python work). Elements of FMI 3 arrays
+    Value references and the ctypes value buffer are built once, and so are the adapter's calls
+    for them (`FmiAdapter.real_transfers`); get/set exchange numpy arrays through a numpy view of
+    that buffer (no per-variable Python work). Elements of FMI 3 arrays
     are addressed as "x[i]"; the whole array is transferred, and a set of only some elements
     reads the array first so the others keep their values.
     """

@@ -16,8 +16,13 @@ keeps the wrapper's semantics (pythonfmu 0.7, docs/interface.md "FMI runtimes"):
 - statuses: a Python exception is fmi2Fatal (its repr logged as the wrapper logs it), `do_step`
   returning false is fmi2Discard, everything else fmi2OK; the slave's log queue is forwarded to
   the instance's log after every call and emptied;
-- FMU states are the objects `_get_fmu_state` returns; serialisation is the class's
-  `_fmu_state_to_bytes` / `_fmu_state_from_bytes`.
+- FMU states are the objects `_get_fmu_state` returns, each save putting its snapshot in the
+  instance's one holder (as fmi2GetFMUstate overwrites an existing state); serialisation is the
+  class's `_fmu_state_to_bytes` / `_fmu_state_from_bytes`.
+
+getReal/setReal follow pythonfmu's list contract, unless the slave offers the array protocol
+(`cosim_real_arrays`, docs/interface.md "FMI runtimes"): then each variable group moves its values
+through a numpy view laid out once, with the same values and side effects.
 
 `cosim run --fmi-runtime binary` (or `COSIM_FMI_RUNTIME=binary`) loads every FMU through its
 binary instead; tests check both runtimes give identical bits, statuses and log lines.
