@@ -25,6 +25,10 @@ _NAMESPACE = globals()
 class VbiMultibodyVehicle(VehicleSlave):
     """A 2D linear multibody vehicle or train from a description (bodies, stages, axles, joints)."""
 
+    # the in-process runtime moves Reals through arrays (SlaveBase.cosim_real_arrays): the Real
+    # vector is the whole truth of get_real/set_real (the outputs are published into it)
+    array_transfers = True
+
     author = "vbi-cosim"
     description = "Multibody vehicle / train for vehicle-bridge interaction, from a JSON description"
     parameters_class = MultibodyFmuParameters

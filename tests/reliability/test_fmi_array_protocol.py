@@ -1,12 +1,12 @@
 """The in-process array protocol gives exactly what pythonfmu's list contract gives.
 
-`cosim_real_arrays` (fmus/vbi_slave_base.py, offered by our car and bridge) lets the in-process
+`cosim_real_arrays` (fmus/vbi_slave_base.py, offered by our car, bridge and multibody vehicle) lets the in-process
 runtime move a variable group's Reals through a numpy view laid out once. The reference is the
 list contract (`get_real(list)` / `set_real(list, list)`) that pythonfmu's binary calls: the same
 call sequence through the binary, in-process with lists and in-process with arrays must give the
 same bits, statuses, errors, log lines and call counts — before initialisation (outputs that
 initialise on read), during it, while stepping, after state restores, for a refused set and for a
-non-finite input. Which path a group takes is checked too (the multibody vehicle has not opted in).
+non-finite input. Which path a group takes is checked too.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 import pytest
+from vbi_fmus.multibody_vehicle.vbi_multibody.library import coach
 
 from cosim import pythonfmu_runtime
 from cosim.build import build_fmu
@@ -35,6 +36,12 @@ DRIVES = {
     "vehicle": (
         {},
         "body_mass",
+        ["road_w[0]", "road_w[1]"],
+        lambda i: [1e-3 * math.sin(0.7 * i), -1e-3 * math.cos(0.3 * i)],
+    ),
+    "multibody_vehicle": (
+        {"description": coach().to_json()},
+        "start_position",
         ["road_w[0]", "road_w[1]"],
         lambda i: [1e-3 * math.sin(0.7 * i), -1e-3 * math.cos(0.3 * i)],
     ),
@@ -143,7 +150,7 @@ def _transfer_path(group) -> str:
         ("bridge", "arrays"),
         ("vehicle", "arrays"),
         ("modal_bridge", "arrays"),  # the FE bridge's wrapper with other parameters
-        ("multibody_vehicle", "lists"),  # not opted in (VehicleSlave leaves array_transfers False)
+        ("multibody_vehicle", "arrays"),
     ],
 )
 def test_which_fmus_take_the_array_path(kind, expected, monkeypatch):
