@@ -15,7 +15,7 @@ import numpy as np
 
 from . import compiled
 from .beam import Beam
-from .conditioning import check_model
+from .conditioning import check_model_once
 from .contact import _CONTACT, BeamProbe, ProbeRows
 from .damping import rayleigh_coefficients
 from .newmark import CACHED_STEP_SIZES, GeneralizedAlpha, NewmarkAverageAcceleration
@@ -298,13 +298,14 @@ class BridgeModel:
         return found
 
     def _check_step_size(self, h: float) -> None:
-        """The round-off self-check of conditioning.py; a generalised-α integrator's previous load
-        (its state) is set aside, so that the check starts from its own equilibrium."""
+        """The round-off self-check of conditioning.py (skipped where this model passed it before); a
+        generalised-α integrator's previous load (its state) is set aside, so that the check starts
+        from its own equilibrium."""
         saved = self.integrator.previous_load
         if saved is not None:
             self.integrator.previous_load = None
         try:
-            check_model(self, h)
+            check_model_once(self, h)
         finally:
             if saved is not None:
                 self.integrator.previous_load = saved

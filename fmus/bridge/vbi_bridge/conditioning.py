@@ -10,12 +10,22 @@ acceleration, so every change of the mid-span displacements is round-off, excite
 constant spurious load would be (it peaks within half a period, hence one period). Measured on
 the 25 m quickstart span (h = 1e-4 … 1e-2, 1000 … 20000 elements) this drift is 2–5× the
 error round-off causes in a moving-load crossing, so it is a conservative measure.
+
+The check steps one period (thousands of steps at a fine dt: ~70 ms for a 40-element span at
+1e-4 s), and every process ran it for each bridge instance it made. `check_model_once` remembers a
+pass, in the process and as a marker file in the kernel cache (`compiled.py`), under a hash of
+everything the check computes with: the band matrices, the probe's geometry, the integrator's
+coefficients, h, the sources of the code that computes and the numpy/scipy builds that run it.
+A failure is never remembered.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
+import platform
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -86,6 +96,84 @@ def check_model(model, h: float) -> RoundoffCheck:
     if not result.sound:
         raise MeshRoundoffError(describe(result, safe_elements(beam, h, model.rayleigh, result.drift)))
     return result
+
+
+_PASSED: set[str] = set()  # keys (`_check_key`) of the checks passed in this process
+# the modules whose arithmetic the check runs: a change of any of them changes every key
+_CHECK_SOURCES = ("conditioning.py", "newmark.py", "contact.py", "beam.py")
+
+
+def check_model_once(model, h: float) -> None:
+    """`check_model`, unless the same model at the same h passed it before in this process or in an
+    earlier one (see the module docstring); a pass is remembered, a failure raises every time."""
+    key = _check_key(model, h)
+    if key in _PASSED:
+        return
+    marker = _marker(key)
+    if marker.is_file():
+        _PASSED.add(key)
+        return
+    check_model(model, h)
+    _PASSED.add(key)
+    try:
+        marker.parent.mkdir(parents=True, exist_ok=True)
+        marker.touch()
+    except OSError:
+        pass  # a read-only cache: the next process checks again
+
+
+def _check_key(model, h: float) -> str:
+    """Hash of the inputs of `check_model(model, h)` and of the code and builds that compute it."""
+    beam, integrator = model.beam, model.integrator
+    digest = hashlib.sha256(_code_key().encode())
+    digest.update(
+        repr(
+            (
+                type(integrator).__qualname__,
+                integrator.alpha,
+                integrator.beta,
+                getattr(integrator, "rho_infinity", None),
+                beam.n_free,
+                float(h),
+            )
+        ).encode()
+    )
+    arrays = (
+        integrator.mass.ab,
+        integrator.stiffness.ab,
+        beam.mesh.nodes,
+        beam.mesh.midspans,
+        beam.dof_index,
+        beam.element_dofs,
+    )
+    for array in arrays:
+        array = np.ascontiguousarray(array)
+        digest.update(f"{array.dtype.str}{array.shape}".encode())
+        digest.update(array.tobytes())
+    return digest.hexdigest()[:32]
+
+
+_code: list[str] = []
+
+
+def _code_key() -> str:
+    """The check's sources and the numpy/scipy builds and machine they run on (computed once)."""
+    if not _code:
+        import scipy
+
+        digest = hashlib.sha256(f"{np.__version__} {scipy.__version__} {platform.machine()}".encode())
+        folder = Path(__file__).parent
+        for name in _CHECK_SOURCES:
+            digest.update((folder / name).read_bytes())
+        _code.append(digest.hexdigest())
+    return _code[0]
+
+
+def _marker(key: str) -> Path:
+    """The marker file of a passed check, beside the compiled kernels."""
+    from .compiled import _cache_root
+
+    return _cache_root() / "roundoff-checks" / f"sound-{key}"
 
 
 def check_effective_matrix(integrator, beam, h: float) -> None:
