@@ -200,15 +200,17 @@ def export(scenario: Path, output: Path, case: str | None, overrides: tuple[str,
 @fmi_runtime_option
 def check(scenario: Path, overrides: tuple[str, ...]) -> None:
     """Validate SCENARIO, load its FMUs and resolve every mapping, without running."""
-    from cosim.master import CouplingOptions, Master
     from cosim.run import _output_key, check_memory, check_output_folder, output_folder
     from cosim.scenario.loader import load_scenario
-    from cosim.scenario.system import plan_system
 
+    # the document first: its errors come before the master, the FMU cores and numba are imported
     doc = load_scenario(scenario, overrides=list(overrides))
     folder = output_folder(doc, scenario, None)
     if folder is not None:
         check_output_folder(folder, _output_key(doc, None))
+    from cosim.master import CouplingOptions, Master
+    from cosim.scenario.system import plan_system
+
     for case in doc.cases:
         plan = plan_system(case, doc.source)
         check_memory(plan, folder)

@@ -1,7 +1,9 @@
 """Read a scenario (TOML file or dict), merge its `[[case]]` variants, validate into `Scenario`s.
 
 Every problem becomes one `ScenarioError` whose message names the file, the dotted key and what
-is expected (reading and messages shared with the sweep format: `cosim.documents`).
+is expected (reading and messages shared with the sweep format: `cosim.documents`). The file is
+read before the schema (pydantic, the FMU cores' limits) is imported: an unreadable file costs
+nothing more.
 """
 
 from __future__ import annotations
@@ -9,23 +11,16 @@ from __future__ import annotations
 import copy
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from pydantic import ValidationError
-
-from cosim.documents import ErrorFormat, cap, check_depth, read_toml
+from cosim.document_files import cap, check_depth, read_toml
 from cosim.errors import ScenarioError
-from cosim.scenario.schema import (
-    BUILTIN_BRIDGE,
-    BUILTIN_MODAL_BRIDGE,
-    BUILTIN_MULTIBODY,
-    BUILTIN_VEHICLE,
-    BuiltinBridge,
-    Case,
-    FileBridge,
-    Scenario,
-)
+
+if TYPE_CHECKING:
+    from cosim.documents import ErrorFormat
+    from cosim.scenario.schema import Case, Scenario
 
 DISCRIMINATOR_TAGS = (
     "builtin",
@@ -108,6 +103,10 @@ def load_scenario(
         raise ScenarioError(
             f"{label}: this is a sweep document (it has a [sweep] table); run it with `cosim sweep {label}`"
         )
+    from pydantic import ValidationError
+
+    from cosim.scenario.schema import Case
+
     raw_cases = raw.pop("case", None)
     if raw_cases is None:
         scenario = _validate(raw, base, label)
@@ -120,7 +119,7 @@ def load_scenario(
         try:
             case = Case.model_validate(entry)
         except ValidationError as exc:
-            raise ScenarioError(ERRORS.message(exc, label, prefix=f"case[{j}].", model=Case)) from None
+            raise ScenarioError(_errors().message(exc, label, prefix=f"case[{j}].", model=Case)) from None
         if case.name in seen:
             raise ScenarioError(f"{label}: case[{j}].name: {case.name!r} is used by another case")
         seen.add(case.name)
@@ -164,12 +163,16 @@ def _deep_merge(base: Any, override: Any) -> Any:
 
 
 def _validate(raw: dict, base: Path, label: str, case: str | None = None) -> Scenario:
+    from pydantic import ValidationError
+
+    from cosim.scenario.schema import Scenario
+
     doc = _resolve_paths(copy.deepcopy(raw), base)
     where = f"{label}: {case}:" if case else f"{label}:"
     try:
         scenario = Scenario.model_validate(doc)
     except ValidationError as exc:
-        raise ScenarioError(ERRORS.message(exc, where.rstrip(":"))) from None
+        raise ScenarioError(_errors().message(exc, where.rstrip(":"))) from None
     except (ArithmeticError, ValueError) as exc:  # a safety net: the schema's checks should name the key
         raise ScenarioError(
             f"{where} the numbers cannot be evaluated ({exc}); check the magnitudes of "
@@ -182,6 +185,7 @@ def _validate(raw: dict, base: Path, label: str, case: str | None = None) -> Sce
 
 def _resolve_paths(doc: dict, base: Path) -> dict:
     """Make every file path in the document absolute, relative to the scenario's folder."""
+    from cosim.scenario.schema import BUILTIN_BRIDGE, BUILTIN_MODAL_BRIDGE, BUILTIN_MULTIBODY, BUILTIN_VEHICLE
 
     def fix(table: Any, key: str, keep: tuple[str, ...] = ()) -> None:
         if isinstance(table, dict) and isinstance(table.get(key), str) and table[key] not in keep:
@@ -206,6 +210,8 @@ def _resolve_paths(doc: dict, base: Path) -> dict:
 
 
 def _check_files(scenario: Scenario, where: str) -> None:
+    from cosim.scenario.schema import BuiltinBridge, FileBridge
+
     b = scenario.bridge
     files: list[tuple[str, str | None]] = []
     if isinstance(b, FileBridge):
@@ -231,7 +237,7 @@ def _check_tables(scenario: Scenario, where: str) -> None:
     from vbi_fmus.bridge.vbi_bridge.mesh import read_mesh
     from vbi_fmus.bridge.vbi_bridge.track import ballast_compliance, irregularity
 
-    from cosim.scenario.schema import MAX_ELEMENTS
+    from cosim.scenario.schema import MAX_ELEMENTS, BuiltinBridge
 
     checks: list[tuple[str, str | None, Callable[[], object]]] = []
     if isinstance(b, BuiltinBridge) and b.parameters.mesh_file is not None:  # the modal bridge has no mesh
@@ -277,18 +283,23 @@ def _check_tables(scenario: Scenario, where: str) -> None:
 # error messages
 
 
-class _ScenarioErrors(ErrorFormat):
-    """The scenario's union tags stand right after `bridge` and `vehicle[k]` (elsewhere `file` is a key)."""
+@cache
+def _errors() -> ErrorFormat:
+    """The scenario's messages (`cosim.documents.ErrorFormat`), made with the first of them."""
+    from cosim.documents import ErrorFormat
+    from cosim.scenario.schema import Scenario
 
-    def strip(self, loc: tuple) -> tuple:
-        out: list = []
-        for item in loc:
-            if item in self.tags and (out[-1:] == ["bridge"] or (len(out) >= 2 and out[-2] == "vehicle")):
-                continue
-            if isinstance(item, str) and item.startswith("function-"):
-                continue
-            out.append(item)
-        return tuple(out)
+    class _ScenarioErrors(ErrorFormat):
+        """The scenario's union tags stand right after `bridge` and `vehicle[k]` (elsewhere `file` is a key)."""
 
+        def strip(self, loc: tuple) -> tuple:
+            out: list = []
+            for item in loc:
+                if item in self.tags and (out[-1:] == ["bridge"] or (len(out) >= 2 and out[-2] == "vehicle")):
+                    continue
+                if isinstance(item, str) and item.startswith("function-"):
+                    continue
+                out.append(item)
+            return tuple(out)
 
-ERRORS = _ScenarioErrors(Scenario, {tag: k for k, tag in enumerate(DISCRIMINATOR_TAGS)}, root="scenario")
+    return _ScenarioErrors(Scenario, {tag: k for k, tag in enumerate(DISCRIMINATOR_TAGS)}, root="scenario")

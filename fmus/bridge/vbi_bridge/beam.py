@@ -4,18 +4,21 @@ DOFs per node are (deflection w, rotation dw/dx), global DOF 2·node + k. Pinned
 fixed ones w and θ; elastic supports add springs on the diagonal of K.
 Matrices are assembled from (n_el, 4, 4) element arrays in one vectorised COO scatter over the
 free DOFs, kept both as scipy CSR (eigenvalues) and in LAPACK upper band storage (time stepping).
+scipy is imported where it is first used, not with the module: the scenario checks import this
+package for its limits and mesh readers only.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.linalg
-import scipy.sparse
-import scipy.sparse.linalg
 
 from .mesh import Mesh
+
+if TYPE_CHECKING:
+    import scipy.sparse
 
 BANDWIDTH = 3  # upper bandwidth of any Hermite beam matrix in node order (4 DOFs per element)
 
@@ -63,10 +66,17 @@ class BandedMatrix:
         return BandedMatrix(np.asfortranarray(a * self.ab + b * other.ab))
 
     def matvec(self, x: np.ndarray) -> np.ndarray:
-        return _dsbmv(BANDWIDTH, 1.0, self.ab, x)
+        return (_SBMV or _sbmv())[0](BANDWIDTH, 1.0, self.ab, x)
 
 
-_dsbmv = scipy.linalg.blas.get_blas_funcs("sbmv", dtype=np.float64)
+_SBMV: list = []  # [BLAS dsbmv], fetched by the first product (`_sbmv`)
+
+
+def _sbmv() -> list:
+    import scipy.linalg
+
+    _SBMV.append(scipy.linalg.blas.get_blas_funcs("sbmv", dtype=np.float64))
+    return _SBMV
 
 
 class Beam:
@@ -130,6 +140,8 @@ class Beam:
         return self._banded(*self._triplets_M)
 
     def _csr(self, i, j, v) -> scipy.sparse.csr_matrix:
+        import scipy.sparse
+
         n = self.n_free
         return scipy.sparse.coo_matrix((v, (i, j)), shape=(n, n)).tocsr()
 
@@ -147,6 +159,9 @@ class Beam:
         n = self.n_free
         if not 1 <= count <= n:
             raise ValueError(f"asked for {count} modes of a beam with {n} free DOFs")
+        import scipy.linalg
+        import scipy.sparse.linalg
+
         K, M = self.stiffness(), self.mass()
         if n <= 400 or count > n // 4:
             eigenvalues, shapes = scipy.linalg.eigh(K.toarray(), M.toarray(), subset_by_index=[0, count - 1])

@@ -9,20 +9,29 @@ factorises again (a few recent step sizes stay cached). Cost per step is O(n).
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
 from .beam import BandedMatrix
 
-_pbtrf, _pbtrs = scipy.linalg.lapack.get_lapack_funcs(("pbtrf", "pbtrs"), dtype=np.float64)
-
 CACHED_STEP_SIZES = 4
+_LAPACK: list = []  # [dpbtrf, dpbtrs], fetched by the first factorisation (`_band_cholesky`)
+
+
+def _band_cholesky():
+    """LAPACK's dpbtrf and dpbtrs (scipy.linalg, imported by the first factorisation rather than with
+    the package: the scenario checks import the package for its limits and never factorise)."""
+    if not _LAPACK:
+        import scipy.linalg
+
+        _LAPACK.extend(scipy.linalg.lapack.get_lapack_funcs(("pbtrf", "pbtrs"), dtype=np.float64))
+    return _LAPACK
 
 
 class BandedCholesky:
     """Factor of a symmetric positive definite band matrix, solved by LAPACK dpbtrs."""
 
     def __init__(self, matrix: BandedMatrix):
-        factor, info = _pbtrf(matrix.ab, lower=0)
+        pbtrf, self._pbtrs = _band_cholesky()
+        factor, info = pbtrf(matrix.ab, lower=0)
         if info != 0:
             raise np.linalg.LinAlgError(f"matrix is not positive definite (dpbtrf info {info})")
         self._factor = factor
@@ -34,7 +43,7 @@ class BandedCholesky:
 
     def solve(self, b: np.ndarray, overwrite: bool = False) -> np.ndarray:
         """x with A x = b; `overwrite` lets LAPACK solve in b's memory (b is then lost)."""
-        x, info = _pbtrs(self._factor, b, lower=0, overwrite_b=overwrite)
+        x, info = self._pbtrs(self._factor, b, lower=0, overwrite_b=overwrite)
         if info != 0:
             raise np.linalg.LinAlgError(f"dpbtrs failed (info {info})")
         return x

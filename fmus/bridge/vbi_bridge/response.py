@@ -10,14 +10,18 @@ downward load V equals the left reaction); a reaction is the upward force of a s
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import scipy.sparse
 
 from .beam import Beam, element_mass, element_stiffness
 from .contact import _VALUE, BeamProbe
 
 SENSOR_QUANTITIES = ("displacement", "velocity", "acceleration", "moment", "shear")
 _THIRD = 6.0 * _VALUE[3]  # d³/dξ³ of the Hermite cubics (constant in ξ)
+
+if TYPE_CHECKING:
+    import scipy.sparse
 
 
 class ResponseProbes:
@@ -99,6 +103,8 @@ class ResponseProbes:
         return rows
 
     def _full_matrix(self, element: np.ndarray) -> scipy.sparse.csr_matrix:
+        import scipy.sparse  # here, not with the module (see beam.py)
+
         beam = self.beam
         n_dof = 2 * len(beam.mesh.nodes)
         rows = np.repeat(beam.element_dofs, 4, axis=1).ravel()

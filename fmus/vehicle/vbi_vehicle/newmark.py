@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import lu_factor, lu_solve
 
 
 def newmark_acceleration(h: float, x_new, x, v, a):
@@ -34,6 +33,9 @@ class NewmarkSolver:
         """
         inverse = self._factors.get(h)
         if inverse is None:
+            # scipy here, not with the package: the scenario checks import it for its limits only
+            from scipy.linalg import lu_factor, lu_solve
+
             if len(self._factors) >= self._CACHE_SIZE:
                 self._factors.clear()
             effective = self.K + (2.0 / h) * self.C + np.diag((4.0 / (h * h)) * self.m)
