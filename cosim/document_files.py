@@ -16,7 +16,6 @@ MAX_FILE_BYTES = 1_000_000  # a document is a few kB; this bounds parsing time a
 MAX_DEPTH = 16  # tables in tables; the schemas themselves nest at most 6 deep
 
 
-
 def read_toml(path: Path, label: str, what: str) -> dict[str, Any]:
     """The parsed TOML file at `path` (`what`: "scenario file", "sweep file"), nested at most MAX_DEPTH."""
     try:
