@@ -16,12 +16,31 @@ P = 1.0e5
 TRACKS = {
     "harmonic+constant": dict(irregularity="harmonic", irregularity_wavelength=1.3, ballast="constant"),
     "flat": dict(),
-    "iso8608 (numpy rows)+constant": dict(irregularity="iso8608", ballast="constant"),
+    "iso8608+constant": dict(irregularity="iso8608", ballast="constant"),
+    "table+table (numpy rows)": dict(
+        irregularity="table", irregularity_file="ramp", ballast="table", ballast_file="ballast"
+    ),
+    "table": dict(irregularity="table", irregularity_file="ramp"),
 }
+# a ramp the contacts run up and over (points at x = 1.5 and 3.0 reached exactly), a ballast table
+TABLES = {
+    "ramp": "x,r\n-100,0\n-2.0,0\n1.5,0.01\n3.0,0.004\n100,0.004\n",
+    "ballast": "x,kb\n-60,1e8\n0,2e8\n60,1e8\n",
+}
+FILES: dict[str, str] = {}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _table_files(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("tables")
+    for name, text in TABLES.items():
+        (folder / f"{name}.csv").write_text(text)
+        FILES[name] = str(folder / f"{name}.csv")
 
 
 def build(monkeypatch, mode, n_contacts, **track):
     monkeypatch.setenv(compiled.ENV, mode)
+    track = {key: FILES.get(value, value) if key.endswith("_file") else value for key, value in track.items()}
     model = BridgeParameters(
         n_spans=2, n_elements=30, n_contacts=n_contacts, damping_ratio=(0.02, 0.02), **track
     ).build()
@@ -98,3 +117,30 @@ def test_numpy_path_after_kernel_steps_uses_fresh_rows(monkeypatch):
         model.step(1e-3, x, force)
         reference.step(1e-3, x, force)
         assert np.array_equal(model._load(force), reference._load(force))
+
+
+def test_a_tabulated_profile_is_sampled_by_the_kernel_as_by_numpy(monkeypatch):
+    """`_sample_table` against `TabulatedProfile.value` (np.interp) and `.slope`, bit for bit, at
+    points, between them, at and beyond both ends, at -0.0 and NaN; a model with only tabulated
+    and closed-form profiles then takes the published step (nothing sampled by numpy)."""
+    from vbi_fmus.bridge.vbi_bridge.track import TabulatedProfile, Track
+
+    monkeypatch.setenv(compiled.ENV, "numba")
+    kernels = compiled.kernels()
+    profile = TabulatedProfile(
+        np.array([-2.0, 0.0, 1.5, 1.6, 3.0]), np.array([0.0, 1e-3, 0.01, 0.011, 0.004])
+    )
+    x = np.array(
+        [-5.0, -2.0, -1.0, -0.0, 0.0, 0.1, 1.5, 1.55, 1.6, 2.9999999999999996, 3.0, 7.0, np.nan, 1e-300]
+    )
+    x = np.concatenate([x, np.linspace(-3.0, 4.0, 301)])
+    track = Track(irregularity=profile)
+    tables = track.kernel_tables()
+    out = np.full((2, len(x)), -1.0)
+    kernels._sample_table(x, len(profile.x), tables[0], out)
+    expected = np.array([profile.value(x), profile.slope(x)])
+    assert np.array_equal(out, expected, equal_nan=True)
+    assert track.kernel_profiles()[0, 0] == 4.0
+    model = build(monkeypatch, "numba", 2, **TRACKS["table"])
+    model.initialize(*inputs(2, 0))
+    assert not model._track_in_numpy

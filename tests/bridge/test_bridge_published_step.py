@@ -22,6 +22,7 @@ EXAMPLE2 = dict(  # scenarios/paper_example2.toml on ballast, harmonic irregular
     irregularity_amplitude=5e-3,
     irregularity_wavelength=1.0,
 )
+ISO8608 = dict(n_elements=20, irregularity="iso8608", iso8608_class="C")  # a tabulated road profile
 THREE_SPANS = dict(
     n_spans=3,
     span_length=(20.0, 25.0, 20.0, 25.0, 25.0),
@@ -63,7 +64,9 @@ def pair(monkeypatch, n_c, parameters):
     return models
 
 
-@pytest.mark.parametrize("parameters", [EXAMPLE2, THREE_SPANS], ids=["example2", "three_spans"])
+@pytest.mark.parametrize(
+    "parameters", [EXAMPLE2, THREE_SPANS, ISO8608], ids=["example2", "three_spans", "iso8608"]
+)
 @pytest.mark.parametrize("n_c", [1, 2, 40])
 def test_published_step_is_the_compiled_step_over_a_crossing(monkeypatch, parameters, n_c):
     plain, fast = pair(monkeypatch, n_c, parameters)
@@ -144,12 +147,14 @@ def test_another_layout_is_refused_not_stepped(monkeypatch):
         step(H)
 
 
-def test_where_it_does_not_apply(monkeypatch):
+def test_where_it_does_not_apply(monkeypatch, tmp_path):
+    (tmp_path / "kb.csv").write_text("x,kb\n-60,1e8\n60,2e8\n")
     cases = {
         "numpy path": ("numpy", {}),
         "generalised alpha": ("numba", dict(time_integration="generalized_alpha")),
         "response probes": ("numba", dict(n_sensors=1, sensor_x=(5.0,) + (0.0,) * 15)),
-        "tabulated track": ("numba", dict(irregularity="iso8608")),  # sampled by numpy
+        # sampled by numpy (a tabulated irregularity is the kernel's own since it samples tables)
+        "tabulated ballast": ("numba", dict(ballast="table", ballast_file=str(tmp_path / "kb.csv"))),
     }
     for name, (mode, extra) in cases.items():
         monkeypatch.setenv(compiled.ENV, mode)

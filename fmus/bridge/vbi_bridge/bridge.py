@@ -275,7 +275,8 @@ class BridgeModel:
             edges, origin, length, scale, cell_dofs = self.probe._contact_cells
             geometry = np.stack((np.append(edges, np.inf), origin, length))  # edges padded to n_cells
             track = self.track.kernel_profiles()
-            self._kernel_tables = (track, geometry, scale, cell_dofs, _CONTACT)  # of sample_and_step
+            tables = self.track.kernel_tables()
+            self._kernel_tables = (track, tables, geometry, scale, cell_dofs, _CONTACT)  # of sample_and_step
             self._track_in_numpy = bool((track[:, 0] == 3.0).any())
 
     def _kernel_applies(self) -> bool:
@@ -349,7 +350,7 @@ class BridgeModel:
 
     def _resample_for_kernel(self, x: np.ndarray) -> None:
         """Before a compiled step at new positions: size the row tables for len(x) contacts and
-        let numpy sample the track profiles the kernel does not (tabulated ones); the numpy
+        let numpy sample the track profiles the kernel does not (a tabulated ballast stiffness); the numpy
         path's DOF lists become stale (the kernel rewrites the contact rows)."""
         if len(self._probe_dofs) != 3 * len(x) + len(self._midspan_rows[0]):
             self._size_probe_table(len(x))

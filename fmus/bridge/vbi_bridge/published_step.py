@@ -6,7 +6,7 @@ checks, the position key, the step-size lookups) and the FMU then checks the inp
 the outputs with numpy; here those happen once per model and step size, and per step only the
 kernel `step_kernel.published_step` runs (same sampling, same step, so the same bits). Only
 where the compiled step applies and nothing else is evaluated per step (no response probes, no
-tabulated track): `PublishedStep.of` says None otherwise and the host keeps `BridgeModel.step`.
+track profile the kernel does not sample: a tabulated ballast stiffness): `PublishedStep.of` says None otherwise and the host keeps `BridgeModel.step`.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ class PublishedStep:
     @classmethod
     def of(cls, model, x, force, reals, block) -> PublishedStep | None:
         """The published step of `model` (initialised or restored, so that its kernel is chosen),
-        or None where it does not apply (numpy path, response probes, a tabulated track profile)."""
+        or None where it does not apply (numpy path, response probes, a tabulated ballast stiffness)."""
         if not model._kernel_chosen or model._kernel is None or model.response is not None:
             return None
         if model._track_in_numpy:

@@ -3,7 +3,8 @@ acceleration, outputs, maxima.
 
 One call does what `BridgeModel.step` does with about fifty numpy calls before the optional
 responses: when the positions changed, the contact rows and the track values at them (harmonic,
-constant and flat profiles; a tabulated one is sampled by numpy before the call), then spread the
+constant, flat and tabulated profiles; a tabulated ballast stiffness is sampled by numpy before
+the call), then spread the
 contact forces onto the nodal loads, form the
 Newmark right-hand side (banded mass and stiffness products), solve with the banded Cholesky
 factor of the effective matrix, update u, u̇, ü in place, evaluate every output row, the contact
@@ -88,13 +89,17 @@ def _probe_rows(x, edges, n_edges, origin, length, scale, cell_dofs, shapes, wei
 
 
 @njit(cache=True, nogil=True)
-def _sample_track(x, track, surface):
+def _sample_track(x, track, tables, surface):
     """Rows of `surface` (2, 2, n_c: [[r, r'], [c, c']]) whose profile `track` (2, 4) describes,
     as `track.py`'s sample_into computes them: kind 0 flat (0, 0), 1 constant (level, 0),
-    2 harmonic a (1 − cos k x), a k sin k x (columns a, k, a·k); kind 3 was sampled by numpy."""
+    2 harmonic a (1 − cos k x), a k sin k x (columns a, k, a·k), 4 tabulated (column 1 the number
+    of points, `tables[p]` its x, values and slopes: `_sample_table`); kind 3 was sampled by numpy."""
     for p in range(2):
         kind = track[p, 0]
         if kind == 3.0:
+            continue
+        if kind == 4.0:
+            _sample_table(x, int(track[p, 1]), tables[p], surface[p])
             continue
         for i in range(x.shape[0]):
             if kind == 2.0:
@@ -104,6 +109,43 @@ def _sample_track(x, track, surface):
             else:
                 surface[p, 0, i] = track[p, 1]  # 0 for flat
                 surface[p, 1, i] = 0.0
+
+
+@njit(cache=True, nogil=True)
+def _sample_table(x, m, table, out):
+    """`TabulatedProfile.value` (numpy's interp: the end values outside, the table value at a
+    point, else slope·(x − x_j) + v_j, from the other end if that is NaN) and `.slope` (its slope
+    table at searchsorted(right)) at every x into out[0] and out[1]. `table` rows: the m points,
+    their values, the m + 1 slopes (0, the intervals', 0) of `TabulatedProfile._slopes`; the
+    interval's slope is the one interp forms, (v_j+1 − v_j)/(x_j+1 − x_j), so the bits agree."""
+    points, values, slopes = table[0], table[1], table[2]
+    for i in range(x.shape[0]):
+        xi = x[i]
+        if xi != xi:  # NaN: interp gives it back; searchsorted puts it after every point
+            out[0, i] = xi
+            out[1, i] = slopes[m]
+            continue
+        lo, hi = 0, m  # k = the number of points <= xi (searchsorted right)
+        while lo < hi:
+            mid = (lo + hi) >> 1
+            if xi >= points[mid]:
+                lo = mid + 1
+            else:
+                hi = mid
+        k = lo
+        out[1, i] = slopes[k]
+        if k == 0:
+            out[0, i] = values[0]
+        elif k == m or points[k - 1] == xi:
+            out[0, i] = values[k - 1]
+        else:
+            j = k - 1
+            value = slopes[k] * (xi - points[j]) + values[j]
+            if value != value:
+                value = slopes[k] * (xi - points[j + 1]) + values[j + 1]
+                if value != value and values[j] == values[j + 1]:
+                    value = values[j]
+            out[0, i] = value
 
 
 @njit(cache=True, nogil=True)
@@ -163,6 +205,7 @@ def sample_and_step(
     probe_weights,
     surface,
     track,
+    tables,
     geometry,
     scale,
     cell_dofs,
@@ -174,12 +217,12 @@ def sample_and_step(
     work,
 ):
     """`newmark_step` at new positions: first the contact rows (as `probe_contacts`) and the track
-    values at x (`_sample_track`). `track` (2, 4) describes the profiles; `geometry` (3, n_cells:
+    values at x (`_sample_track`). `track` (2, 4) and `tables` describe the profiles; `geometry` (3, n_cells:
     the edges with one pad, origin, length), `scale`, `cell_dofs` and `shapes` are the cell
     tables of `probe_contacts`."""
     _probe_rows(x, geometry[0], geometry.shape[1] - 1, geometry[1], geometry[2], scale, cell_dofs,
                 shapes, probe_weights, probe_dofs)  # fmt: skip
-    _sample_track(x, track, surface)
+    _sample_track(x, track, tables, surface)
     newmark_step(state, x, force, probe_dofs, probe_weights, surface, bands, h, alpha, beta, work)
 
 
@@ -290,6 +333,7 @@ def published_step(
     probe_weights,
     surface,
     track,
+    tables,
     geometry,
     scale,
     cell_dofs,
@@ -318,8 +362,8 @@ def published_step(
     if same:
         newmark_step(state, x, force, probe_dofs, probe_weights, surface, bands, h, alpha, beta, work)
     else:
-        sample_and_step(state, x, force, probe_dofs, probe_weights, surface, track, geometry, scale,
-                        cell_dofs, shapes, bands, h, alpha, beta, work)  # fmt: skip
+        sample_and_step(state, x, force, probe_dofs, probe_weights, surface, track, tables, geometry,
+                        scale, cell_dofs, shapes, bands, h, alpha, beta, work)  # fmt: skip
         for i in range(n_c):
             sampled[i] = x[i]
     offset = state.shape[0] - block.shape[0]

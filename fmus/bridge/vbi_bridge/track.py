@@ -231,9 +231,23 @@ class Track:
     def kernel_profiles(self) -> np.ndarray:
         """Irregularity and compliance as rows (kind, a, b, c) for the compiled step
         (`step_kernel._sample_track`, the same operations as their `sample_into`): kind 0 flat,
-        1 constant (level a), 2 harmonic (amplitude a, wavenumber b, c = a·b); 3 any other profile,
-        which `surface_into(..., numpy_only=True)` samples before the compiled call."""
+        1 constant (level a), 2 harmonic (amplitude a, wavenumber b, c = a·b), 4 tabulated (a the
+        number of points; the table in `kernel_tables`); 3 any other profile, which
+        `surface_into(..., numpy_only=True)` samples before the compiled call."""
         return np.array([_kernel_profile(self.irregularity), _kernel_profile(self.compliance)])
+
+    def kernel_tables(self) -> np.ndarray:
+        """The tabulated profiles' points, values and slopes for the compiled step, (2, 3, m + 1)
+        for the longest table of m points (zeros where a profile is not tabulated, or shorter)."""
+        profiles = (self.irregularity, self.compliance)
+        tables = [p if type(p) is TabulatedProfile else None for p in profiles]
+        width = max([len(t.x) for t in tables if t is not None], default=0) + 1
+        out = np.zeros((2, 3, width))
+        for row, table in zip(out, tables):
+            if table is not None:
+                m = len(table.x)
+                row[0, :m], row[1, :m], row[2, : m + 1] = table.x, table.values, table._slopes
+        return out
 
 
 def _kernel_profile(profile) -> tuple[float, float, float, float]:
@@ -245,4 +259,6 @@ def _kernel_profile(profile) -> tuple[float, float, float, float]:
         return (1.0, profile.level, 0.0, 0.0)
     if kind is HarmonicProfile:
         return (2.0, profile.amplitude, profile.wavenumber, profile.amplitude * profile.wavenumber)
+    if kind is TabulatedProfile:
+        return (4.0, float(len(profile.x)), 0.0, 0.0)
     return (3.0, 0.0, 0.0, 0.0)
