@@ -23,7 +23,6 @@ from typing import Any
 import numpy as np
 
 from cosim import result_store
-from cosim.coupling import as_index
 from cosim.result_store import RowStore, read_store, write_csv, write_store_index
 
 RESULTS_CSV = "results.csv"
@@ -213,6 +212,8 @@ class Recorder:
         folder: Path | None = None,
         chunk: int = CHUNK_STEPS,
     ):
+        from cosim.coupling import as_index  # here, not at import: reading results loads no FMU code
+
         self.columns = list(columns)
         self.decimation = decimation
         self.n_steps = n_steps

@@ -17,7 +17,17 @@ import textwrap
 
 import pytest
 
-HEAVY = ("pydantic", "numpy", "scipy", "scipy.linalg", "scipy.sparse", "numba", "fmpy", "cosim.master")
+HEAVY = (
+    "pydantic",
+    "numpy",
+    "scipy",
+    "scipy.linalg",
+    "scipy.sparse",
+    "numba",
+    "fmpy",
+    "cosim.master",
+    "cosim.fmu",
+)
 
 
 def _imported(code: str, cwd) -> tuple[dict, str]:
@@ -81,3 +91,8 @@ def test_a_document_error_is_reported_before_the_master_and_the_fmu_cores(tmp_pa
     assert not any(
         found[m] for m in ("scipy", "scipy.linalg", "scipy.sparse", "numba", "fmpy", "cosim.master")
     )
+
+
+def test_reading_results_loads_no_fmu_code(tmp_path):
+    found, _ = _imported("import cosim.results\n", tmp_path)
+    assert not any(found[m] for m in ("fmpy", "cosim.fmu", "cosim.master", "scipy", "numba", "pydantic"))
