@@ -1,7 +1,7 @@
 """What differs between FMI 2.0 and FMI 3.0 co-simulation, behind one small interface per version.
 
 `FmuInstance` (cosim/fmu.py) talks to an adapter: instantiate, the raw get/set of reals by value
-reference, doStep, get/set/free/serialise the FMU state, input derivatives, the initialisation
+reference (laid out once per variable group, `real_transfers`), doStep, get/set/free/serialise the FMU state, input derivatives, the initialisation
 calls, typed parameter setters and the status names. The raw functions are FMPy's ctypes
 functions, exposed as attributes so the hot path calls them without a Python layer in between.
 """
@@ -67,6 +67,9 @@ class FmiAdapter:
     SLAVE: Any = None  # FMPy's slave class
     state_ref: Callable[[Any], Any] = staticmethod(ctypes.byref)  # what get/free_state take
     frees_states = True  # a saved state must be freed before the next is saved (FMU memory)
+    # get_state(component, state_ref(s)) may be given the last saved state `s` again and replaces
+    # its snapshot (FmuInstance then keeps one state object for good); False: a new one each time
+    overwrites_states = False
 
     @classmethod
     def instantiate(cls, md: Any, unzip: str, name: str, log: LogSink) -> Any:
@@ -87,6 +90,13 @@ class FmiAdapter:
     def real_args(self, vrs: Any, n_vr: int, buffer: Any, n_values: int) -> tuple:
         """Arguments of get_reals/set_reals for these value references and value buffer."""
         raise NotImplementedError
+
+    def real_transfers(self, vrs: Any, n_vr: int, buffer: Any, n_values: int) -> tuple:
+        """(get, its arguments, set, its arguments) of one variable group, laid out once:
+        get(*arguments) fills `buffer` with the values of `vrs`, set(*arguments) sends them from
+        it; both return the FMI status. Here the raw getter and setter of the FMI version."""
+        args = self.real_args(vrs, n_vr, buffer, n_values)
+        return self.get_reals, args, self.set_reals, args
 
     def new_state(self) -> Any:
         raise NotImplementedError

@@ -3,7 +3,9 @@
 The model description is read and checked before anything is loaded (names through
 `cosim.model_description`); what differs between FMI 2 and 3 is in `cosim.fmi_adapters`. Hot-path
 calls (get/set of coupled reals, doStep, state save/restore) go straight to the raw ctypes functions
-with value-reference and value arrays built once; every call is counted and timed in `stats`.
+with value-reference and value arrays built once (in-process: to the slave's array protocol or its
+list contract, `cosim.pythonfmu_runtime`); every call is counted and timed in `stats`, with the
+tally inlined (two clock reads a call: the master-overhead figure needs the FMU side of each).
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from cosim.errors import FmuError
 from cosim.fmi_adapters import FmiAdapter, LogSink, adapter_class
 from cosim.model_description import PARAMETER_CAUSALITIES, REAL_TYPES, ModelDescriptionView
 from cosim.pythonfmu_runtime import InProcessAdapter, is_pythonfmu
-from cosim.statistics import CallCounter, CallStats
+from cosim.statistics import CallStats
 
 LOG_LINES = 20
 
@@ -180,6 +182,8 @@ class FmuInstance:
         self._new_state = adapter.new_state
         self._state_ref = adapter.state_ref
         self._frees_states = adapter.frees_states
+        if adapter.overwrites_states:  # the state object of the last save is reused
+            self.save_state = self._save_state_over  # type: ignore[method-assign]
 
     # ---------------------------------------------------------------- loading
 
@@ -305,7 +309,11 @@ class FmuInstance:
         """doStep(t, h); `rollback` = the master may restore an earlier state afterwards."""
         start = perf_counter()
         status = self._raw_do_step(self._component, t, h, 0 if rollback else 1)
-        self.stats.tally(self._step_count, perf_counter() - start)
+        seconds = perf_counter() - start
+        count = self._step_count  # CallStats.tally, inlined (VariableGroup._fetch)
+        count.calls += 1
+        count.seconds += seconds
+        self.stats.total_seconds += seconds
         if status > 1:
             self._step_failed(status, t, h)
 
@@ -339,11 +347,33 @@ class FmuInstance:
             self._check(status, "getFMUstate")
         self._state = state
 
+    def _save_state_over(self) -> None:
+        """save_state of an adapter that overwrites a saved state (`FmiAdapter.overwrites_states`,
+        what fmi2GetFMUstate does with an existing state): the one snapshot is replaced in place,
+        nothing is allocated or freed. A failed call leaves the previous snapshot."""
+        state = self._state
+        if state is None:
+            state = self._new_state()
+        start = perf_counter()
+        status = self._raw_get_state(self._component, state)
+        seconds = perf_counter() - start
+        count = self._get_state_count  # CallStats.tally, inlined
+        count.calls += 1
+        count.seconds += seconds
+        self.stats.total_seconds += seconds
+        if status > 1:
+            self._check(status, "getFMUstate")
+        self._state = state
+
     def restore_state(self) -> None:
         """Restore the snapshot of the last save_state (it stays valid for further restores)."""
         start = perf_counter()
         status = self._raw_set_state(self._component, self._state)
-        self.stats.tally(self._set_state_count, perf_counter() - start)
+        seconds = perf_counter() - start
+        count = self._set_state_count  # CallStats.tally, inlined
+        count.calls += 1
+        count.seconds += seconds
+        self.stats.total_seconds += seconds
         if status > 1:
             self._check(status, "setFMUstate")
 
@@ -441,8 +471,9 @@ class FmuInstance:
 class VariableGroup:
     """Real variables of one instance read or written together in one raw FMI call.
 
-    Value references and the ctypes value buffer are built once; get/set exchange numpy arrays
-    through a numpy view of that buffer (no per-variable Python work). Elements of FMI 3 arrays
+    Value references and the ctypes value buffer are built once, and so are the adapter's calls
+    for them (`FmiAdapter.real_transfers`); get/set exchange numpy arrays through a numpy view of
+    that buffer (no per-variable Python work). Elements of FMI 3 arrays
     are addressed as "x[i]"; the whole array is transferred, and a set of only some elements
     reads the array first so the others keep their values.
     """
@@ -479,21 +510,23 @@ class VariableGroup:
         self._identity = total == len(index) and np.array_equal(index, np.arange(total))
         self._index = index
         self._partial = len(set(positions)) < total
-        adapter = instance.adapter
-        self._get, self._set = adapter.get_reals, adapter.set_reals
         self._stats = instance.stats
         self._get_count, self._set_count = self._stats.counter("get"), self._stats.counter("set")
-        self._args = adapter.real_args(self._vr, self._n_vr, self._buffer, total)
+        # the adapter's calls for this group, laid out once: the raw FMI functions with the ctypes
+        # arrays, or in-process the slave's array protocol or its list contract
+        self._get, self._get_args, self._set, self._set_args = instance.adapter.real_transfers(
+            self._vr, self._n_vr, self._buffer, total
+        )
         self.view = self._view if self._identity else None  # identity groups: write inputs here, then flush()
 
     def get(self) -> np.ndarray:
         """Current values, in the order of `names` (a new array)."""
-        self._transfer(self._get_count, self._get)
+        self._fetch()
         return self._view.copy() if self._identity else self._view[self._index]
 
     def read_into(self, out: np.ndarray) -> None:
         """Current values, in the order of `names`, written into `out` (no new array)."""
-        self._transfer(self._get_count, self._get)
+        self._fetch()
         if self._identity:
             out[:] = self._view
         else:
@@ -505,21 +538,33 @@ class VariableGroup:
             self._view[:] = values
         else:
             if self._partial:
-                self._transfer(self._get_count, self._get)
+                self._fetch()
             self._view[self._index] = values
-        self._transfer(self._set_count, self._set)
+        self.flush()
 
     def flush(self) -> None:
         """Write the values placed in `view` (identity groups only): set() without the copy."""
-        self._transfer(self._set_count, self._set)
-
-    def _transfer(self, count: CallCounter, function) -> None:
         start = perf_counter()
-        status = function(*self._args)
-        self._stats.tally(count, perf_counter() - start)
+        status = self._set(*self._set_args)
+        seconds = perf_counter() - start
+        count = self._set_count  # CallStats.tally, inlined (see _fetch)
+        count.calls += 1
+        count.seconds += seconds
+        self._stats.total_seconds += seconds
         if status > 1:
-            kind = "get" if count is self._get_count else "set"
-            self.instance._fail(status, f"{kind} of {', '.join(self.names)}")
+            self.instance._fail(status, f"set of {', '.join(self.names)}")
+
+    def _fetch(self) -> None:
+        """The FMU's current values into the group's buffer."""
+        start = perf_counter()
+        status = self._get(*self._get_args)
+        seconds = perf_counter() - start
+        count = self._get_count  # CallStats.tally without its call: counted and timed, as documented there
+        count.calls += 1
+        count.seconds += seconds
+        self._stats.total_seconds += seconds
+        if status > 1:
+            self.instance._fail(status, f"get of {', '.join(self.names)}")
 
     def __len__(self) -> int:
         return self.size
