@@ -15,7 +15,7 @@ import numpy as np
 
 from . import compiled
 from .beam import Beam
-from .conditioning import check_model
+from .conditioning import check_model_once
 from .contact import _CONTACT, BeamProbe, ProbeRows
 from .damping import rayleigh_coefficients
 from .newmark import CACHED_STEP_SIZES, GeneralizedAlpha, NewmarkAverageAcceleration
@@ -275,7 +275,8 @@ class BridgeModel:
             edges, origin, length, scale, cell_dofs = self.probe._contact_cells
             geometry = np.stack((np.append(edges, np.inf), origin, length))  # edges padded to n_cells
             track = self.track.kernel_profiles()
-            self._kernel_tables = (track, geometry, scale, cell_dofs, _CONTACT)  # of sample_and_step
+            tables = self.track.kernel_tables()
+            self._kernel_tables = (track, tables, geometry, scale, cell_dofs, _CONTACT)  # of sample_and_step
             self._track_in_numpy = bool((track[:, 0] == 3.0).any())
 
     def _kernel_applies(self) -> bool:
@@ -298,13 +299,14 @@ class BridgeModel:
         return found
 
     def _check_step_size(self, h: float) -> None:
-        """The round-off self-check of conditioning.py; a generalised-α integrator's previous load
-        (its state) is set aside, so that the check starts from its own equilibrium."""
+        """The round-off self-check of conditioning.py (skipped where this model passed it before); a
+        generalised-α integrator's previous load (its state) is set aside, so that the check starts
+        from its own equilibrium."""
         saved = self.integrator.previous_load
         if saved is not None:
             self.integrator.previous_load = None
         try:
-            check_model(self, h)
+            check_model_once(self, h)
         finally:
             if saved is not None:
                 self.integrator.previous_load = saved
@@ -348,7 +350,7 @@ class BridgeModel:
 
     def _resample_for_kernel(self, x: np.ndarray) -> None:
         """Before a compiled step at new positions: size the row tables for len(x) contacts and
-        let numpy sample the track profiles the kernel does not (tabulated ones); the numpy
+        let numpy sample the track profiles the kernel does not (a tabulated ballast stiffness); the numpy
         path's DOF lists become stale (the kernel rewrites the contact rows)."""
         if len(self._probe_dofs) != 3 * len(x) + len(self._midspan_rows[0]):
             self._size_probe_table(len(x))
