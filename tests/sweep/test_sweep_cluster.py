@@ -1,11 +1,13 @@
 """A sweep on a real Dask cluster with a worker killed midway (issue 14).
 
 A `dask scheduler` and two `dask worker` processes on loopback (random ports, subprocesses), the
-sweep run by `python -m cosim sweep ... --scheduler ADDRESS`. Once some cases are stored and the
-first worker is running one, that worker is killed (SIGKILL: no clean shutdown). The scheduler
-gives its case to the other worker. Checked: every case stored exactly once (the store's journal
-has one save per id, the case folder one file per id), the killed worker's running case stored by
-the other one, and every number equal to a local run of the same sweep.
+sweep run by `python -m cosim sweep ... --scheduler ADDRESS`. The first worker holds on to its
+first case: it computes the record, says so in a marker file and does not return it (a preload
+module of this test's, HOLD). Once the other worker has stored some cases, the holder is killed
+(SIGKILL: no clean shutdown) with its case in hand, whatever the cases cost: no race with their
+speed. The scheduler gives that case to the other worker. Checked: every case stored exactly once
+(the store's journal has one save per id, the case folder one file per id), the killed worker's
+case run again by the other one after the kill, and every number equal to a local run.
 """
 
 from __future__ import annotations
@@ -23,15 +25,12 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from cosim.sweep.runner import CASE_KEY
 from cosim.sweep.store import CASES_DIR, TABLE_CSV, CaseStore
 
-# ~1-3 s of work per case: long enough to be killed in the middle of one (dt 1e-3 made cases of
-# the in-process runtime and the chunked recorder too short to catch one running)
 BASE = """
 schema_version = 1
 [simulation]
-dt = 2.5e-4
+dt = 1e-3
 end_time = 0.6
 [bridge.parameters]
 span_length = [20.0]
@@ -63,6 +62,29 @@ STARTUP_S = 120.0  # scheduler and workers up (imports on a loaded machine)
 SWEEP_S = 900.0
 
 
+# preloaded by the worker to be killed (`dask worker --preload`): its first case is computed, then
+# held (the marker names it) until the process is killed; tasks name the function by reference, so
+# the worker runs this wrapper
+HOLD = """
+import os, time
+from pathlib import Path
+import cosim.sweep.case as case
+
+run_case = case.__dict__.setdefault("unheld_execute_case", case.execute_case)  # dask may preload twice
+
+def execute_case(task, bundle=None):
+    record = run_case(task, bundle)
+    marker = Path(os.environ["COSIM_TEST_HOLD_MARKER"])
+    if not marker.exists():
+        marker.write_text(task.id)
+        while True:
+            time.sleep(1.0)
+    return record
+
+case.execute_case = execute_case
+"""
+
+
 def _env() -> dict[str, str]:
     env = dict(os.environ)
     env.setdefault("MPLBACKEND", "Agg")
@@ -91,13 +113,17 @@ def cluster(tmp_path):
     logs = []
     scheduler_file = tmp_path / "scheduler.json"
 
-    def start(args, name):
+    def start(args, name, env=None):
         log = open(tmp_path / f"{name}.log", "w")
         logs.append(log)
         processes.append(
-            subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, env=_env(), cwd=tmp_path)
+            subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, env=env or _env(), cwd=tmp_path)
         )
         return processes[-1]
+
+    hold = tmp_path / "hold_first_case.py"
+    hold.write_text(HOLD)
+    holder_env = dict(_env(), COSIM_TEST_HOLD_MARKER=str(tmp_path / "held_case"))
 
     try:
         start(
@@ -136,8 +162,10 @@ def cluster(tmp_path):
                     "--no-dashboard",
                     "--name",
                     f"w{j}",
-                ],
+                ]
+                + (["--preload", str(hold)] if j == 0 else []),
                 f"worker{j}",
+                env=holder_env if j == 0 else None,
             )
             for j in range(2)
         ]
@@ -157,16 +185,6 @@ def _write_sweep(folder: Path) -> Path:
     return folder / "sweep.toml"
 
 
-def _processing(client, pid: int) -> list[str]:
-    """Case ids the worker process `pid` is running now (from the scheduler's view)."""
-    pids = client.run(os.getpid)
-    [address] = [a for a, p in pids.items() if p == pid] or [None]
-    if address is None:
-        return []
-    keys = client.processing(workers=[address]).get(address, [])
-    return [str(k)[len(CASE_KEY) :].rsplit("-", 1)[0] for k in keys if str(k).startswith(CASE_KEY)]
-
-
 def test_worker_killed_midway_loses_and_duplicates_nothing(cluster, tmp_path):
     address, workers, client = cluster
     sweep_file = _write_sweep(tmp_path / "sweep")
@@ -180,24 +198,19 @@ def test_worker_killed_midway_loses_and_duplicates_nothing(cluster, tmp_path):
         env=_env(),
         text=True,
     )
-    killed_cases: list[str] = []
+    held = tmp_path / "held_case"  # written by the first worker's HOLD, with the id of its case
     killed_at = None
     try:
         deadline = time.monotonic() + SWEEP_S
-        while not killed_cases:  # some cases done, the victim busy with another: kill it
+        while killed_at is None:  # the holder has its case in hand, some cases are stored: kill it
             assert time.monotonic() < deadline, "the sweep did not get far enough to kill a worker"
             assert run.poll() is None, f"the sweep ended before a worker was killed:\n{run.stdout.read()}"
             stored = len(list((out / CASES_DIR).glob("*.json"))) if (out / CASES_DIR).exists() else 0
-            if stored >= 2:
-                running = _processing(client, victim.pid)
-                if running and stored < CASES - 2:
-                    time.sleep(0.3)  # into the case's run, past its start
-                    if _processing(client, victim.pid) == running:
-                        os.kill(victim.pid, signal.SIGKILL)
-                        killed_at = time.time()
-                        victim.wait(timeout=30)
-                        killed_cases = running
-                        break
+            if held.exists() and stored >= 2:
+                assert held.read_text() not in {p.stem for p in (out / CASES_DIR).glob("*.json")}
+                os.kill(victim.pid, signal.SIGKILL)
+                killed_at = time.time()
+                victim.wait(timeout=30)
             time.sleep(0.1)
         output, _ = run.communicate(timeout=SWEEP_S)
     finally:
@@ -214,17 +227,9 @@ def test_worker_killed_midway_loses_and_duplicates_nothing(cluster, tmp_path):
     assert sorted(saves) == sorted(records), "a case was saved twice or not at all"
     assert not list((out / CASES_DIR).glob(".*.part")), "a partial write was left behind"
     dead = f"{socket.gethostname()}:{victim.pid}"
-    workers_seen = {r["worker"] for r in records.values()}
-    assert dead in workers_seen and len(workers_seen) == 2  # both worked before the kill
-    rerun = []
-    for case_id in killed_cases:  # what the killed worker held: finished before it died, or rerun
-        r = records[case_id]
-        if r["worker"] == dead:
-            assert r["finished_at"] <= killed_at
-        else:
-            assert r["started_at"] >= killed_at - 1.0  # clocks of one machine
-            rerun.append(case_id)
-    assert rerun, f"none of the killed worker's cases {killed_cases} was rerun elsewhere"
+    assert dead not in {r["worker"] for r in records.values()}  # the holder never returned a case
+    rerun = records[held.read_text()]  # the killed worker's case, run again by the other one
+    assert rerun["started_at"] >= killed_at - 1.0  # after the kill (clocks of one machine)
 
     local = tmp_path / "local-run"
     subprocess.run(
