@@ -1,6 +1,6 @@
 """Per-step cost of a 20-coach train (one multibody FMU, 80 contacts) against one coach, coupled.
 
-    python benchmarks/train_cost.py [--coaches 20] [--steps 300] [--repeats 3]
+    python benchmarks/train_cost.py [--coaches 20] [--steps 1000] [--repeats 3]
 
 Both systems are the same 3-span bridge (spans long enough for the whole train, every axle on it
 throughout) under the library `coach`/`train` of the multibody vehicle FMU, coupled by the real
@@ -10,6 +10,9 @@ of each (kernel loading, FMU extraction); the cost per step is the difference be
 `SHORT` run over their difference in steps, so that what the first doStep does once (the bridge's
 round-off check of its mesh, a first-mode period of steps) does not count. The systems alternate,
 `repeats` times, and the medians are compared. The machine may be shared: read the ratios.
+1000 steps by default (1 s of the crossing): over 300 steps five idle-machine runs gave ratios of
+1.64–2.53, the 280-step difference being as noisy as the effect, and the first 0.3 s is the
+train's start-up transient (3.03 iterations per step against 2.76 over 2000 steps).
 """
 
 from __future__ import annotations
@@ -57,7 +60,7 @@ def coach_train(n_coaches: int, steps: int, dt: float = 1e-3, speed: float = 20.
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--coaches", type=int, default=20)
-    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--steps", type=int, default=1000)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--json", help="write the figures to this file")
     args = parser.parse_args()
