@@ -1,9 +1,10 @@
 """What differs between FMI 2.0 and FMI 3.0 co-simulation, behind one small interface per version.
 
 `FmuInstance` (cosim/fmu.py) talks to an adapter: instantiate, the raw get/set of reals by value
-reference (laid out once per variable group, `real_transfers`), doStep, get/set/free/serialise the FMU state, input derivatives, the initialisation
-calls, typed parameter setters and the status names. The raw functions are FMPy's ctypes
-functions, exposed as attributes so the hot path calls them without a Python layer in between.
+reference (laid out once per variable group, `real_transfers`), doStep, get/set/free/serialise
+the FMU state, input derivatives, the initialisation calls, typed parameter setters and the
+status names. The raw functions are FMPy's ctypes functions, exposed as attributes so the hot
+path calls them without a Python layer in between.
 """
 
 from __future__ import annotations
