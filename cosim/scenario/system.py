@@ -285,15 +285,12 @@ def _check_declared_length(iface: FmuInterface, params: dict[str, Any], length: 
 def check_bridge_mesh(p: Any, dt: float, where: str) -> None:
     """Refuse, before anything runs, a builtin-bridge mesh that round-off makes unsound at dt
     (the bridge core's self-check, `vbi_bridge.conditioning`, on the FMU's own beam given its
-    `BridgeParameters` `p`; the FMU repeats it at its first step). A pass is remembered on disk
-    (`_sound_mesh_marker`): the same model at the same dt is not checked again by the next run."""
+    `BridgeParameters` `p`). A pass is remembered by the core (`check_model_once`, keyed by the
+    model itself): neither the next run nor the FMU's first step checks the same model at dt again."""
     from vbi_fmus.bridge.vbi_bridge import BridgeModel
     from vbi_fmus.bridge.vbi_bridge.beam import MatrixOverflowError
-    from vbi_fmus.bridge.vbi_bridge.conditioning import MeshRoundoffError, check_model
+    from vbi_fmus.bridge.vbi_bridge.conditioning import MeshRoundoffError, check_model_once
 
-    marker = _sound_mesh_marker(p, dt)
-    if marker is not None and marker.exists():
-        return
     try:
         try:
             model = BridgeModel(p.beam(), None, p.damping_ratio, p.damping_mode)
@@ -301,36 +298,12 @@ def check_bridge_mesh(p: Any, dt: float, where: str) -> None:
             raise
         except (OSError, ValueError):
             return  # a bad mesh file or damping is the FMU's to report, with its own message
-        check_model(model, dt)
+        check_model_once(model, dt)
     except MatrixOverflowError as exc:
         raise ScenarioError(f"{where} bridge.parameters.{exc.key}: {exc}") from None
     except MeshRoundoffError as exc:
         key = "mesh_file" if p.mesh_file else "n_elements"
         raise ScenarioError(f"{where} bridge.parameters.{key}: {exc}") from None
-    if marker is not None:
-        try:
-            marker.parent.mkdir(parents=True, exist_ok=True)
-            marker.touch()
-        except OSError:
-            pass  # a read-only cache: the check simply runs again next time
-
-
-def _sound_mesh_marker(p: Any, dt: float) -> Path | None:
-    """The cache file that says the bridge core's self-check passed for `p` at `dt`: named by a hash
-    of the core's sources (and the numpy/scipy versions whose LAPACK it runs on), every parameter and
-    dt. None for a mesh file (its content is not in the key). A stale pass could only delay the
-    error: the FMU runs the same check at its first step."""
-    import hashlib
-
-    import numpy
-    import scipy
-
-    from cosim.build import SOURCES, cache_dir, source_hash
-
-    if p.mesh_file:
-        return None
-    key = f"{source_hash(SOURCES['bridge'])} {numpy.__version__} {scipy.__version__} {p!r} {float(dt)!r}"
-    return cache_dir() / "checks" / f"sound-mesh-{hashlib.sha256(key.encode()).hexdigest()[:24]}"
 
 
 def _link(source: RoleMap, i: int, target: RoleMap, j: int) -> tuple[str, str, float, float]:

@@ -1,9 +1,10 @@
 """The planner's mesh self-check (cosim/scenario/system.py, `check_bridge_mesh`) remembers passes.
 
 Every run of a builtin-bridge scenario checked its mesh for round-off before anything ran (one
-first-mode period of a static equilibrium, ~40 ms for Example 2). A pass is now remembered on disk
-under the hash of the core's sources, every bridge parameter and dt: the same model at the same dt
-is not checked again, a different one is, and a failure is never remembered (refused every time).
+first-mode period of a static equilibrium, ~40 ms for Example 2). A pass is now remembered by the
+core's `check_model_once` (in the process and on disk, under a hash of the model's matrices, mesh,
+integrator, dt and the check's sources): the same model at the same dt is not checked again, a
+different one is, and a failure is never remembered (refused every time).
 """
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ from pathlib import Path
 import pytest
 from vbi_fmus.bridge.vbi_bridge import conditioning
 
-from cosim import build
 from cosim.errors import ScenarioError
 from cosim.scenario.cores import bridge_parameters
 from cosim.scenario.loader import load_scenario
@@ -25,8 +25,9 @@ ROOT = Path(__file__).resolve().parents[2]
 
 @pytest.fixture
 def checks(monkeypatch, tmp_path):
-    """Models the core's check_model was run on, with the cache in tmp_path."""
-    monkeypatch.setattr(build, "cache_dir", lambda: tmp_path)
+    """Models the core's check_model was run on, with an empty memo and its markers in tmp_path."""
+    monkeypatch.setattr(conditioning, "_marker", lambda key: tmp_path / "roundoff-checks" / key)
+    monkeypatch.setattr(conditioning, "_PASSED", set(), raising=False)
     seen = []
     original = conditioning.check_model
 
